@@ -1,0 +1,58 @@
+# Two commands do all the set-up on a fresh Debian machine:
+#   make demo   install what is missing, then plan, run and postprocess a small built-in campaign
+#   make test   install what is missing, then run the whole test suite
+# Debian packages are installed only when their program is missing (apt needs root or sudo).
+
+VENV      ?= .venv
+PYTHON    ?= python3
+PY        := $(VENV)/bin/python
+BIN       := $(VENV)/bin
+DEMO_DIR  ?= demo-campaign
+PYTEST_ARGS ?=
+
+# program -> Debian package that provides it
+DEBS := liggghts:liggghts mpirun:openmpi-bin stdbuf:coreutils slurmctld:slurmctld slurmd:slurmd \
+        sbatch:slurm-client munged:munge
+DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt:liggghts-doc /usr/lib/x86_64-linux-gnu/libpmix.so:libpmix-dev
+
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: deps debs venv test demo clean help
+
+help:
+	@echo "make demo   - install what is missing, run the demo campaign, print where the report is"
+	@echo "make test   - install what is missing, run the test suite"
+
+deps: debs venv
+
+debs:
+	@missing=""; \
+	for pair in $(DEBS); do prog=$${pair%%:*}; pkg=$${pair##*:}; \
+	  command -v $$prog >/dev/null 2>&1 || [ -x /usr/sbin/$$prog ] || missing="$$missing $$pkg"; done; \
+	for pair in $(DOCS); do f=$${pair%%:*}; pkg=$${pair##*:}; [ -e $$f ] || missing="$$missing $$pkg"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+	  $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing </dev/null; \
+	fi
+
+$(VENV)/.installed: pyproject.toml
+	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip setuptools wheel
+	$(PY) -m pip install -q -e '.[test]'
+	@touch $@
+
+venv: $(VENV)/.installed
+
+test: deps
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+demo: deps
+	$(BIN)/campaign init --preset demo --out $(DEMO_DIR).toml --force
+	$(BIN)/campaign plan $(DEMO_DIR).toml --out $(DEMO_DIR)
+	$(BIN)/campaign run $(DEMO_DIR)
+	$(BIN)/postprocess $(DEMO_DIR)
+	@echo "report: $(abspath $(DEMO_DIR))/results"
+
+clean:
+	rm -rf $(VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info

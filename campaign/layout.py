@@ -1,0 +1,181 @@
+"""The on-disk layout of a campaign folder. This module is the only one that knows paths.
+
+::
+
+    DIR/
+      spec.toml            the resolved spec (every default filled in)
+      manifest.csv         one row per planned run (SI units)
+      plan.json            provenance of the plan: spec hash, package and template versions
+      calibration.json     measured throughput, written after runs finish (optional)
+      scheduler.json       array job ids submitted for this campaign (optional)
+      .campaign.lock       held while a runner claims runs
+      runs/<run_id>/
+        in.liggghts        the deck (run with the run folder as working directory)
+        plate.stl          lab frame only: the tray mesh
+        run.json           every resolved parameter, derived scene numbers, provenance
+        state.json         planned | running | done | failed, written atomically
+        screen.txt         LIGGGHTS screen output
+        log.liggghts       LIGGGHTS log
+        dumps/dump.<step>.txt   text dumps of the shaking phase
+      results/
+        runs.csv           one row per processed run
+        <run_id>/...       per-run results of postprocess
+"""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from campaign.errors import LayoutError
+
+SPEC = "spec.toml"
+MANIFEST = "manifest.csv"
+PLAN = "plan.json"
+CALIBRATION = "calibration.json"
+SCHEDULER = "scheduler.json"
+LOCK = ".campaign.lock"
+RUNS = "runs"
+RESULTS = "results"
+
+DECK = "in.liggghts"
+PLATE = "plate.stl"
+RUN_JSON = "run.json"
+STATE = "state.json"
+SCREEN = "screen.txt"
+LOG = "log.liggghts"
+DUMPS = "dumps"
+#: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
+DUMP_PATTERN = "dumps/dump.*.txt"
+
+
+@dataclass(frozen=True)
+class RunPaths:
+    """Paths of one run folder."""
+
+    root: Path
+
+    @property
+    def run_id(self) -> str:
+        return self.root.name
+
+    @property
+    def deck(self) -> Path:
+        return self.root / DECK
+
+    @property
+    def plate(self) -> Path:
+        return self.root / PLATE
+
+    @property
+    def run_json(self) -> Path:
+        return self.root / RUN_JSON
+
+    @property
+    def state(self) -> Path:
+        return self.root / STATE
+
+    @property
+    def screen(self) -> Path:
+        return self.root / SCREEN
+
+    @property
+    def log(self) -> Path:
+        return self.root / LOG
+
+    @property
+    def dumps(self) -> Path:
+        return self.root / DUMPS
+
+    def dump_files(self) -> list[Path]:
+        """Text dump files of this run, in time-step order."""
+        def step(p: Path) -> int:
+            try:
+                return int(p.name.split(".")[1])
+            except (IndexError, ValueError):
+                return -1
+        return sorted(self.dumps.glob("dump.*.txt*"), key=step)
+
+    def read_run_json(self) -> dict[str, Any]:
+        try:
+            return json.loads(self.run_json.read_text(encoding="utf-8"))
+        except FileNotFoundError as exc:
+            raise LayoutError(f"{self.run_json} is missing: plan the campaign again (campaign plan)") from exc
+
+
+@dataclass(frozen=True)
+class CampaignLayout:
+    """Paths of a campaign folder; ``CampaignLayout(DIR)``."""
+
+    root: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    @property
+    def spec(self) -> Path:
+        return self.root / SPEC
+
+    @property
+    def manifest(self) -> Path:
+        return self.root / MANIFEST
+
+    @property
+    def plan(self) -> Path:
+        return self.root / PLAN
+
+    @property
+    def calibration(self) -> Path:
+        return self.root / CALIBRATION
+
+    @property
+    def scheduler(self) -> Path:
+        return self.root / SCHEDULER
+
+    @property
+    def lock(self) -> Path:
+        return self.root / LOCK
+
+    @property
+    def runs_dir(self) -> Path:
+        return self.root / RUNS
+
+    @property
+    def results_dir(self) -> Path:
+        return self.root / RESULTS
+
+    def run(self, run_id: str) -> RunPaths:
+        return RunPaths(self.runs_dir / run_id)
+
+    def results_for(self, run_id: str) -> Path:
+        return self.results_dir / run_id
+
+    @property
+    def results_table(self) -> Path:
+        return self.results_dir / "runs.csv"
+
+    def require(self) -> "CampaignLayout":
+        """Raise :class:`LayoutError` unless this folder holds a planned campaign."""
+        if not self.manifest.is_file():
+            raise LayoutError(f"{self.root} is not a planned campaign (no {MANIFEST}); "
+                              f"run `campaign plan SPEC.toml --out {self.root}` first")
+        return self
+
+    def read_manifest(self) -> list[dict[str, str]]:
+        """The manifest rows as dictionaries of strings, in plan order."""
+        self.require()
+        with self.manifest.open(newline="", encoding="utf-8") as handle:
+            return list(csv.DictReader(handle))
+
+    def run_ids(self) -> list[str]:
+        """Run ids of the current plan, in manifest order."""
+        return [row["run_id"] for row in self.read_manifest()]
+
+    def stale_run_ids(self) -> list[str]:
+        """Run folders on disk that the current plan no longer holds (kept, never deleted)."""
+        planned = set(self.run_ids())
+        if not self.runs_dir.is_dir():
+            return []
+        return sorted(p.name for p in self.runs_dir.iterdir() if p.is_dir() and p.name not in planned)
