@@ -1,0 +1,85 @@
+"""The ``campaign`` command line: parses arguments and calls library functions, nothing more.
+
+``main(argv)`` is callable from tests and returns the exit code: 0 success, 1 a run failed,
+2 bad input (a :class:`~campaign.errors.SpecError` or :class:`~campaign.errors.LayoutError`).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from campaign.errors import CampaignError, LayoutError, RunError, SpecError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("init", help="write a commented example spec")
+    p.add_argument("--preset", choices=["smoke", "demo", "production"], default="demo")
+    p.add_argument("--out", type=Path, default=Path("campaign.toml"))
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+
+    p = sub.add_parser("plan", help="expand a spec into runs and render their decks")
+    p.add_argument("spec", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="campaign folder")
+
+    # --- run / status: campaign.runner, campaign.status ---------------------------------------
+    p = sub.add_parser("run", help="run the planned runs locally (resumable)")
+    p.add_argument("dir", type=Path)
+    p.add_argument("--jobs", type=int, default=None, help="runs at a time (default: cores / ranks)")
+    p.add_argument("--ranks", type=int, default=1, help="MPI ranks per run")
+    p.add_argument("--only", nargs="+", metavar="RUN_ID", default=None)
+    p.add_argument("--task-index", type=int, default=None,
+                   help="run the manifest row with this 0-based index (used by job arrays)")
+    p.add_argument("--retry-failed", action="store_true")
+    p.add_argument("--timeout", type=float, default=None, help="seconds per run")
+    p.add_argument("--json-progress", action="store_true")
+
+    p = sub.add_parser("status", help="the state of every run")
+    p.add_argument("dir", type=Path)
+    p.add_argument("--json", action="store_true")
+
+    # --- submit: campaign.backends.slurm --------------------------------------------------------
+    p = sub.add_parser("submit", help="submit the unfinished runs as one scheduler job array")
+    p.add_argument("dir", type=Path)
+
+    # --- predict: campaign.predict ----------------------------------------------------------------
+    p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
+    p.add_argument("dir", type=Path)
+    return parser
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "init":
+        from campaign.spec import write_example_spec
+        write_example_spec(args.out, preset=args.preset, force=args.force)
+        print(f"wrote {args.out}")
+        return 0
+    if args.command == "plan":
+        from campaign.plan import plan_campaign, print_plan_summary
+        summary = plan_campaign(args.spec, args.out)
+        print_plan_summary(summary)
+        return 0
+    raise SpecError(f"command {args.command!r} is not implemented yet")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except (SpecError, LayoutError) as exc:
+        print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except RunError as exc:
+        print(f"campaign {args.command}: failed: {exc}", file=sys.stderr)
+        return 1
+    except CampaignError as exc:
+        print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
