@@ -1,0 +1,152 @@
+"""Every spec key: unit, SI conversion, default, allowed range and meaning. The README table is made from here.
+
+A key's unit is in its name (``amplitude_mm``). Defaults are the ``production`` scene; the
+``smoke`` and ``demo`` presets override the scene scale (box, slice, durations), never the physics
+of the grains. Sources: the paper ("Spreading of a granular droplet") for the sand and the tray,
+``../shared/notes/liggghts-3.8-facts.md`` for what LIGGGHTS 3.8 needs (rolling friction, seeds).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One spec key.
+
+    ``low``/``high`` bound the value; ``low_open``/``high_open`` make a bound strict.
+    ``in_run_id`` is False for keys that change neither the deck nor the physics (cost model).
+    """
+
+    key: str
+    si_name: str
+    to_si: float
+    unit: str
+    kind: type
+    default: Any
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] | None = None
+    in_run_id: bool = True
+    why_range: str = ""
+
+    def range_text(self) -> str:
+        """The allowed range in words, with the unit: ``0 < value <= 5 mm``."""
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        unit = f" {self.unit}" if self.unit else ""
+        if self.low is not None and self.high is not None:
+            lo = "<" if self.low_open else "<="
+            hi = "<" if self.high_open else "<="
+            return f"{_fmt(self.low)} {lo} {self.key} {hi} {_fmt(self.high)}{unit}"
+        if self.low is not None:
+            return f"{self.key} {'>' if self.low_open else '>='} {_fmt(self.low)}{unit}"
+        if self.high is not None:
+            return f"{self.key} {'<' if self.high_open else '<='} {_fmt(self.high)}{unit}"
+        return "any value"
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+def _p(key: str, si_name: str, to_si: float, unit: str, kind: type, default: Any, doc: str,
+       **kw: Any) -> Parameter:
+    return Parameter(key, si_name, to_si, unit, kind, default, doc, **kw)
+
+
+PARAMETERS: tuple[Parameter, ...] = (
+    # --- vibration and layer (the paper's control parameters a, f, S) ---
+    _p("amplitude_mm", "amplitude_m", 1e-3, "mm", float, 0.39,
+       "tray vibration amplitude a (tray motion a(1 - cos wt) along x)", low=0.0, high=5.0, low_open=True,
+       why_range="the paper reaches 1 mm; beyond 5 mm the slice model and timestep choice are untested"),
+    _p("frequency_hz", "frequency_hz", 1.0, "Hz", float, 28.0,
+       "tray vibration frequency f (the paper uses 15-30 Hz)", low=1.0, high=200.0),
+    _p("section_mm2", "section_m2", 1e-6, "mm2", float, 90.0,
+       "cross-section S of the layer in the x-z plane (packed-equivalent), the paper's S", low=0.0,
+       high=10000.0, low_open=True),
+    _p("box_width_mm", "box_width_m", 1e-3, "mm", float, 40.0,
+       "inner width Lx of the confining box along x (the paper: 40 mm)", low=0.0, high=1000.0, low_open=True),
+    _p("tray_length_mm", "tray_length_m", 1e-3, "mm", float, 200.0,
+       "length of the tray along x; end walls stand at +-tray_length/2", low=0.0, high=5000.0, low_open=True),
+    # --- grains (Fontainebleau-like sand) ---
+    _p("grain_diameter_um", "grain_diameter_m", 1e-6, "um", float, 300.0,
+       "mean grain diameter d (the paper: about 300 um)", low=10.0, high=10000.0),
+    _p("grain_diameter_rel_spread", "grain_diameter_rel_spread", 1.0, "", float, 0.1,
+       "relative standard deviation of the (Gaussian, truncated at +-2 sigma) grain diameter", low=0.0,
+       high=0.3, why_range="above 0.3 the truncated Gaussian reaches diameters below 0.4 d"),
+    _p("size_bins", "size_bins", 1.0, "", int, 5,
+       "number of discrete grain sizes that represent the distribution", low=1, high=12,
+       why_range="LIGGGHTS 3.8 mixes discrete templates; 12 was checked to work"),
+    _p("grain_density_kg_m3", "grain_density_kg_m3", 1.0, "kg/m3", float, 2650.0,
+       "grain material density (quartz)", low=100.0, high=20000.0),
+    _p("youngs_modulus_pa", "youngs_modulus_pa", 1.0, "Pa", float, 5e6,
+       "Young's modulus of grains and tray (soft-particle choice: the W^3 slope did not change "
+       "between 5e6 and 5e7 Pa in a first test; the ladder charts it)", low=1e5, high=1e12),
+    _p("poisson_ratio", "poisson_ratio", 1.0, "", float, 0.3, "Poisson's ratio of grains and tray",
+       low=0.0, high=0.5, low_open=True, high_open=True),
+    _p("restitution", "restitution", 1.0, "", float, 0.6,
+       "normal coefficient of restitution, grain-grain and grain-tray", low=0.05, high=1.0),
+    _p("grain_friction", "grain_friction", 1.0, "", float, 0.66,
+       "Coulomb friction coefficient grain-grain (the paper's static friction of the sand, mu_s = 0.66)",
+       low=0.0, high=2.0),
+    _p("tray_friction", "tray_friction", 1.0, "", float, 0.60,
+       "Coulomb friction coefficient grain-tray (the paper's dynamic friction, mu_d = 0.60)",
+       low=0.0, high=2.0),
+    _p("rolling_friction", "rolling_friction", 1.0, "", float, 0.2,
+       "rolling friction coefficient (epsd2); stands in for grain angularity: without it spheres have "
+       "no angle of repose", low=0.0, high=1.0),
+    # --- scene and numerics (model knobs the ladder will chart) ---
+    _p("slice_width_d", "slice_width_m", None, "d", float, 4.0,
+       "width of the y-periodic slice in grain diameters", low=1.0, high=200.0),
+    _p("packing_fraction", "packing_fraction", 1.0, "", float, 0.6,
+       "packing fraction used to turn the section S into a grain mass", low=0.3, high=0.74),
+    _p("timestep_rayleigh_fraction", "timestep_rayleigh_fraction", 1.0, "", float, 0.2,
+       "largest timestep as a fraction of the Rayleigh time of the smallest grain (the actual step is "
+       "shortened to fit a whole number of steps per period)", low=0.0, high=0.5, low_open=True,
+       why_range="above about 0.5 t_R Hertz contacts are not resolved (at 2 t_R the bed explodes)"),
+    _p("settle_s", "settle_s", 1.0, "s", float, 0.2,
+       "settling time in the confining box before it is removed", low=0.0, high=100.0, low_open=True),
+    _p("shake_s", "shake_s", 1.0, "s", float, 3.0,
+       "shaking time after the box is removed (rounded up to whole periods)", low=0.0, high=1000.0,
+       low_open=True),
+    _p("frames_per_period", "frames_per_period", 1.0, "", int, 1,
+       "dump frames per vibration period (1 = stroboscopic, same tray phase every frame)", low=1, high=100),
+    _p("seed", "seed", 1.0, "", int, 0,
+       "replicate number; sets the LIGGGHTS seeds (primes above 10000, all distinct)", low=0, high=100000),
+    _p("frame", "frame", 1.0, "", str, "tray",
+       "'tray': still floor and the pseudo-force m a w^2 cos(wt); 'lab': a moving plate mesh",
+       choices=("tray", "lab")),
+    # --- cost model (changes no deck) ---
+    _p("throughput_particle_steps_per_core_s", "throughput_particle_steps_per_core_s", 1.0,
+       "particle-steps/(core s)", float, 5.5e6,
+       "measured LIGGGHTS throughput for cost estimates (recalibrated from finished runs)", low=1e3,
+       high=1e10, in_run_id=False),
+)
+
+BY_KEY: dict[str, Parameter] = {p.key: p for p in PARAMETERS}
+
+#: Scene scale per preset: explicit keys in the spec override these.
+PRESETS: dict[str, dict[str, Any]] = {
+    "smoke": {"box_width_mm": 8.0, "tray_length_mm": 30.0, "slice_width_d": 3.0, "size_bins": 3,
+              "settle_s": 0.08, "shake_s": 0.15},
+    "demo": {"box_width_mm": 16.0, "tray_length_mm": 60.0, "slice_width_d": 3.0, "size_bins": 4,
+             "settle_s": 0.1, "shake_s": 0.5},
+    "production": {},
+}
+
+#: The grid `campaign init` writes for each preset (a small campaign of that scale).
+PRESET_GRIDS: dict[str, dict[str, list[Any]]] = {
+    "smoke": {"amplitude_mm": [0.39], "frequency_hz": [28.0], "section_mm2": [10.0]},
+    "demo": {"amplitude_mm": [0.3, 0.39, 0.5], "frequency_hz": [28.0], "section_mm2": [24.0]},
+    "production": {"amplitude_mm": [0.25, 0.3, 0.39, 0.5], "frequency_hz": [18.0, 24.0, 28.0],
+                   "section_mm2": [90.0]},
+}
+
+PRESET_NAMES: tuple[str, ...] = tuple(PRESETS)
+DEFAULT_PRESET = "production"
+MAX_RUNS = 1_000_000

@@ -1,0 +1,83 @@
+"""Jinja rendering of decks: StrictUndefined, and numbers only through tested filters.
+
+A LIGGGHTS deck can run shell commands, so nothing from the spec reaches a deck as free text:
+numbers go through :func:`deck_number` / :func:`deck_int`, words through :func:`deck_word`,
+which accepts only ``[A-Za-z0-9_.-]``.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import jinja2
+
+from campaign.errors import SpecError
+from campaign.templates import templates_root
+
+_WORD = re.compile(r"^[A-Za-z0-9_.+\-]+$")
+
+
+def deck_number(value: Any) -> str:
+    """A finite real as LIGGGHTS reads it, to 12 significant digits (``0.00039``, ``5e+06``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpecError(f"deck number expected, got {value!r}")
+    if not math.isfinite(value):
+        raise SpecError(f"deck number must be finite, got {value!r}")
+    return f"{float(value):.12g}"
+
+
+def deck_int(value: Any) -> str:
+    """An integer for a deck (step counts, seeds); refuses non-integers."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            return str(int(value))
+        raise SpecError(f"deck integer expected, got {value!r}")
+    return str(value)
+
+
+def deck_word(value: Any) -> str:
+    """An identifier or file name for a deck: letters, digits, ``_ . -`` only (no spaces, newlines, ``$``)."""
+    if not isinstance(value, str) or not _WORD.match(value):
+        raise SpecError(f"deck word must match [A-Za-z0-9_.-]+, got {value!r}")
+    return value
+
+
+def deck_numbers(values: Any) -> str:
+    """A space-separated list of :func:`deck_number`."""
+    return " ".join(deck_number(v) for v in values)
+
+
+@lru_cache(maxsize=None)
+def _environment(folder: str) -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(folder), undefined=jinja2.StrictUndefined,
+                             autoescape=False, keep_trailing_newline=True, trim_blocks=True,
+                             lstrip_blocks=True)
+    env.filters.update(num=deck_number, int=deck_int, word=deck_word, nums=deck_numbers)
+    return env
+
+
+def deck_environment() -> jinja2.Environment:
+    """The environment for ``templates/decks``."""
+    return _environment(str(templates_root() / "decks"))
+
+
+def render(template_name: str, context: dict[str, Any]) -> str:
+    """Render ``templates/decks/<template_name>`` with ``context``; a missing variable is an error."""
+    try:
+        return deck_environment().get_template(template_name).render(**context)
+    except jinja2.UndefinedError as exc:
+        raise SpecError(f"template {template_name}: {exc}") from exc
+
+
+def templates_sha256(names: list[str]) -> str:
+    """A hash over the named deck templates and everything they extend (provenance)."""
+    root: Path = templates_root() / "decks"
+    digest = hashlib.sha256()
+    for name in sorted(set(names) | {"base.liggghts.j2"}):
+        digest.update(name.encode())
+        digest.update((root / name).read_bytes())
+    return digest.hexdigest()

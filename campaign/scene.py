@@ -1,0 +1,219 @@
+"""From one run's parameters to the numbers its deck needs: sizes, masses, timestep, steps, seeds, cost.
+
+Pure functions, SI units. Every modelling choice made here is returned as a sentence in
+``Scene.choices`` and recorded in the run's ``run.json``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from campaign.errors import SpecError
+from campaign.parameters import BY_KEY, PARAMETERS
+
+G = 9.81  # m/s^2
+#: Volume fraction of the loose random packing that `insert/pack` builds before settling.
+INSERT_PACKING = 0.3
+#: Gaussian diameters are truncated at this many standard deviations.
+SIZE_TRUNCATION_SIGMA = 2.0
+
+
+def to_si(params: dict[str, Any]) -> dict[str, Any]:
+    """The run's parameters in SI, keyed by SI name (``amplitude_mm`` -> ``amplitude_m``)."""
+    d = params["grain_diameter_um"] * 1e-6
+    si: dict[str, Any] = {}
+    for p in PARAMETERS:
+        value = params[p.key]
+        if p.key == "slice_width_d":
+            si[p.si_name] = value * d
+        elif p.kind is float and p.to_si != 1.0:
+            si[p.si_name] = value * p.to_si
+        else:
+            si[p.si_name] = value
+    return si
+
+
+def rayleigh_time_s(radius_m: float, density_kg_m3: float, youngs_modulus_pa: float,
+                    poisson_ratio: float) -> float:
+    """Rayleigh-wave time of a sphere, t_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)) [s]."""
+    shear = youngs_modulus_pa / (2.0 * (1.0 + poisson_ratio))
+    return math.pi * radius_m * math.sqrt(density_kg_m3 / shear) / (0.1631 * poisson_ratio + 0.8766)
+
+
+def size_distribution(mean_d_m: float, rel_spread: float, bins: int) -> tuple[list[float], list[float]]:
+    """Discrete diameters [m] and mass fractions for a Gaussian diameter distribution.
+
+    Diameters are equally spaced over mean·(1 ± 2 rel_spread); number weights follow the Gaussian
+    density, mass fractions are number weights times d³, normalised. One bin (or no spread) is
+    monodisperse.
+    """
+    if bins == 1 or rel_spread == 0.0:
+        return [mean_d_m], [1.0]
+    zs = [-SIZE_TRUNCATION_SIGMA + 2 * SIZE_TRUNCATION_SIGMA * k / (bins - 1) for k in range(bins)]
+    diameters = [mean_d_m * (1.0 + rel_spread * z) for z in zs]
+    number = [math.exp(-0.5 * z * z) for z in zs]
+    mass = [n * dd ** 3 for n, dd in zip(number, diameters)]
+    total = sum(mass)
+    return diameters, [m / total for m in mass]
+
+
+def _is_prime(n: int) -> bool:
+    if n < 2 or n % 2 == 0:
+        return n == 2
+    return all(n % k for k in range(3, math.isqrt(n) + 1, 2))
+
+
+def seeds_for(replicate: int, count: int) -> list[int]:
+    """``count`` distinct primes above 10000 for replicate number ``replicate`` (LIGGGHTS wants primes > 10000)."""
+    out: list[int] = []
+    n = 10001 + 1000 * replicate
+    while len(out) < count:
+        if _is_prime(n):
+            out.append(n)
+        n += 2
+    return out
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The derived numbers of one run (SI)."""
+
+    gamma: float
+    inertial_number: float
+    omega_rad_s: float
+    period_s: float
+    rayleigh_time_s: float
+    timestep_s: float
+    steps_per_period: int
+    dump_every_steps: int
+    settle_steps: int
+    shake_steps: int
+    n_steps: int
+    shake_start_step: int
+    thermo_every_steps: int
+    n_particles: int
+    grain_diameters_m: list[float]
+    mass_fractions: list[float]
+    insert_mass_kg: float
+    insert_height_m: float
+    layer_height_m: float
+    domain_m: dict[str, float]
+    plate_m: dict[str, float]
+    neighbor_skin_m: float
+    seeds: list[int]
+    est_core_seconds: float
+    choices: dict[str, str] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def derived_record(self) -> dict[str, Any]:
+        """The ``derived`` block of run.json (docs/run-json.md)."""
+        record = asdict(self)
+        record.pop("choices")
+        record.pop("warnings")
+        return record
+
+
+def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> Scene:
+    """Derive the scene of a run from its resolved parameters (spec keys and units).
+
+    Raises :class:`SpecError` for combinations that cannot make a valid deck; returns warnings
+    for those that run but fall in a known failure region (no spreading, thin layer...).
+    """
+    si = to_si(params)
+    a, f, S = si["amplitude_m"], si["frequency_hz"], si["section_m2"]
+    d = si["grain_diameter_m"]
+    lx, tray, ly = si["box_width_m"], si["tray_length_m"], si["slice_width_m"]
+    rho = si["grain_density_kg_m3"]
+    omega = 2.0 * math.pi * f
+    period = 1.0 / f
+    gamma = a * omega ** 2 / G
+    inertial = a * omega / math.sqrt(G * d)
+    warnings: list[str] = []
+    choices: dict[str, str] = {}
+
+    diameters, fractions = size_distribution(d, si["grain_diameter_rel_spread"], si["size_bins"])
+    d_min, d_max = min(diameters), max(diameters)
+    choices["size_distribution"] = (
+        f"{len(diameters)} discrete sizes over d(1 +- {SIZE_TRUNCATION_SIGMA:g} sigma), Gaussian number weights "
+        f"(LIGGGHTS 3.8 has no continuous radius distribution)")
+
+    layer_h = S / lx
+    if layer_h < 0.5 * d:
+        raise SpecError(f"section_mm2 = {params['section_mm2']:g} mm2 in box_width_mm = {params['box_width_mm']:g} mm "
+                        f"gives a layer {layer_h / d:.2f} d thick, less than half a grain; allowed: "
+                        f"section_mm2 >= {0.5 * d * lx * 1e6:.3g} mm2 for this box")
+    if layer_h < 2.0 * d:
+        warnings.append(f"layer mean height {layer_h / d:.2f} d (< 2 d): a thin layer, where the depth-averaged "
+                        f"spreading law is not expected to hold")
+    if lx < 5.0 * d_max:
+        raise SpecError(f"box_width_mm = {params['box_width_mm']:g} mm is under 5 of the largest grains "
+                        f"({5 * d_max * 1e3:.3g} mm); allowed box_width_mm >= {5 * d_max * 1e3:.3g} mm")
+    if tray < lx + 10.0 * d_max:
+        raise SpecError(f"tray_length_mm = {params['tray_length_mm']:g} mm leaves no room to spread beyond the "
+                        f"box ({params['box_width_mm']:g} mm); allowed tray_length_mm >= "
+                        f"{(lx + 10 * d_max) * 1e3:.4g} mm (about 3x box_width_mm is typical)")
+    if ly < 1.2 * d_max:
+        raise SpecError(f"slice_width_d = {params['slice_width_d']:g} is narrower than the largest grain "
+                        f"(1.2 d_max = {1.2 * d_max / d:.3g} d); allowed slice_width_d >= {1.2 * d_max / d:.3g}")
+    if gamma <= si["tray_friction"]:
+        warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= tray_friction = {si['tray_friction']:g}: the slider "
+                        f"model predicts no spreading (beta = 0); the run will measure only mu >= Gamma")
+
+    t_r = rayleigh_time_s(d_min / 2.0, rho, si["youngs_modulus_pa"], si["poisson_ratio"])
+    dt_max = si["timestep_rayleigh_fraction"] * t_r
+    fpp = si["frames_per_period"]
+    per_frame = math.ceil(period / (fpp * dt_max))
+    steps_per_period = per_frame * fpp
+    dt = period / steps_per_period
+    choices["timestep"] = (f"{dt:.4g} s = {dt / t_r:.3f} t_R of the smallest grain (limit "
+                           f"{si['timestep_rayleigh_fraction']:g} t_R), shortened to {steps_per_period} steps per "
+                           f"period so frames fall at the same tray phase")
+    settle_steps = math.ceil(si["settle_s"] / dt / per_frame) * per_frame
+    n_periods = math.ceil(si["shake_s"] * f - 1e-9)
+    shake_steps = n_periods * steps_per_period
+    n_steps = settle_steps + shake_steps
+    thermo_every = max(100, int(round(n_steps / 400, -2)))
+
+    slice_volume = S * ly
+    insert_mass = si["packing_fraction"] * slice_volume * rho
+    grain_mass = [rho * math.pi / 6.0 * dd ** 3 for dd in diameters]
+    n_particles = int(round(insert_mass * sum(w / m for w, m in zip(fractions, grain_mass))))
+    if n_particles < 20:
+        raise SpecError(f"the layer holds only {n_particles} grains; raise section_mm2 or slice_width_d "
+                        f"(at least 20 grains are needed for a height profile)")
+    insert_h = layer_h * si["packing_fraction"] / INSERT_PACKING + d_max
+    t_fall = math.sqrt(2.0 * insert_h / G)
+    if si["settle_s"] < 3.0 * t_fall:
+        warnings.append(f"settle_s = {si['settle_s']:g} s is short: grains fall from up to {insert_h * 1e3:.3g} mm "
+                        f"(free fall {t_fall:.3f} s); settle for at least {3 * t_fall:.2f} s")
+    choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
+                            f"(volume fraction {INSERT_PACKING:g}) into the box up to {insert_h * 1e3:.3g} mm")
+
+    margin = 4.0 * a + 2.0 * d_max
+    half = tray / 2.0 + margin
+    domain = {"xlo": -half, "xhi": half, "ylo": 0.0, "yhi": ly, "zlo": 0.0, "zhi": insert_h + 20.0 * d_max}
+    plate_half = tray / 2.0 + 2.0 * a + d_max
+    plate = {"xlo": -plate_half - a, "xhi": plate_half - a, "ylo": 0.0, "yhi": ly, "z": 0.0}
+    choices["domain"] = (f"x within +-{half * 1e3:.4g} mm (tray ends at +-{tray / 2 * 1e3:.4g} mm), y periodic over "
+                         f"{ly / d:.3g} d, z shrink-wrapped above {domain['zhi'] * 1e3:.3g} mm so no grain is lost")
+    choices["frame"] = ("tray frame: a still floor and the pseudo-force m a w^2 cos(w t) along x, tray at rest at t=0"
+                        if si["frame"] == "tray" else
+                        "lab frame: a plate mesh moving as a(cos(w t) - 1) along x (viblin, phase pi/2), at rest at t=0")
+    skin = 0.5 * d
+    choices["neighbor_skin"] = f"{skin:.3g} m = d/2"
+
+    rate = throughput if throughput else si["throughput_particle_steps_per_core_s"]
+    est = n_particles * n_steps / rate + 0.4
+    seeds = seeds_for(si["seed"], len(diameters) + 2)
+    return Scene(gamma=gamma, inertial_number=inertial, omega_rad_s=omega, period_s=period,
+                 rayleigh_time_s=t_r, timestep_s=dt, steps_per_period=steps_per_period,
+                 dump_every_steps=per_frame, settle_steps=settle_steps, shake_steps=shake_steps,
+                 n_steps=n_steps, shake_start_step=settle_steps, thermo_every_steps=thermo_every,
+                 n_particles=n_particles, grain_diameters_m=diameters, mass_fractions=fractions,
+                 insert_mass_kg=insert_mass, insert_height_m=insert_h, layer_height_m=layer_h,
+                 domain_m=domain, plate_m=plate, neighbor_skin_m=skin, seeds=seeds,
+                 est_core_seconds=est, choices=choices, warnings=warnings)
+
+
+__all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "to_si"]
