@@ -8,6 +8,9 @@
       plan.json            provenance of the plan: spec hash, package and template versions
       calibration.json     measured throughput, written after runs finish (optional)
       scheduler.json       array job ids submitted for this campaign (optional)
+      cluster.toml         the cluster profile of this campaign (optional; campaign submit)
+      jobs/submit-<n>.sh   the n-th job script campaign submit wrote (1, 2, ...)
+      jobs/logs/<job>_<task>.out|.err   stdout and stderr of each scheduler task
       .campaign.lock       held while a runner claims runs
       runs/<run_id>/
         in.liggghts        the deck (run with the run folder as working directory)
@@ -36,6 +39,8 @@ MANIFEST = "manifest.csv"
 PLAN = "plan.json"
 CALIBRATION = "calibration.json"
 SCHEDULER = "scheduler.json"
+CLUSTER_PROFILE = "cluster.toml"
+JOBS = "jobs"
 LOCK = ".campaign.lock"
 RUNS = "runs"
 RESULTS = "results"
@@ -137,6 +142,28 @@ class CampaignLayout:
     @property
     def lock(self) -> Path:
         return self.root / LOCK
+
+    @property
+    def scheduler_lock(self) -> Path:
+        """Held while ``campaign submit`` picks runs and records a submission."""
+        return self.root / f".{SCHEDULER}.lock"
+
+    @property
+    def cluster_profile(self) -> Path:
+        return self.root / CLUSTER_PROFILE
+
+    @property
+    def jobs_dir(self) -> Path:
+        return self.root / JOBS
+
+    def job_script(self, number: int) -> Path:
+        """The job script of the ``number``-th submission (1-based)."""
+        return self.jobs_dir / f"submit-{number}.sh"
+
+    @property
+    def job_logs_dir(self) -> Path:
+        """Stdout and stderr of scheduler tasks: ``<array job id>_<task index>.out`` and ``.err``."""
+        return self.jobs_dir / "logs"
 
     @property
     def runs_dir(self) -> Path:
