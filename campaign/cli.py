@@ -63,6 +63,30 @@ def _dispatch(args: argparse.Namespace) -> int:
         summary = plan_campaign(args.spec, args.out)
         print_plan_summary(summary)
         return 0
+    if args.command == "run":
+        from campaign.backends.local import run_campaign
+        from campaign.layout import CampaignLayout
+        from campaign.progress import make_reporter
+        from campaign.runner import run_task
+        layout = CampaignLayout(args.dir).require()
+        if args.task_index is not None:
+            outcome = run_task(layout, args.task_index, ranks=args.ranks, timeout_s=args.timeout,
+                               retry_failed=args.retry_failed)
+            print(f"{outcome.run_id}: {outcome.state.state}"
+                  f"{': ' + (outcome.state.reason or '') if outcome.ran else ' (' + outcome.note + ')'}")
+            return 1 if outcome.ran and outcome.state.state != "done" else 0
+        result = run_campaign(layout, jobs=args.jobs, ranks=args.ranks, only=args.only,
+                              retry_failed=args.retry_failed, timeout_s=args.timeout,
+                              reporter=make_reporter(json_lines=args.json_progress))
+        return 1 if result.ran("failed") else 0
+    if args.command == "status":
+        from campaign.layout import CampaignLayout
+        from campaign.status import collect_status, format_table, status_json
+        statuses, notes = collect_status(CampaignLayout(args.dir).require())
+        print(status_json(statuses) if args.json else format_table(statuses, notes))
+        for note in notes if args.json else []:
+            print(f"campaign status: note: {note}", file=sys.stderr)
+        return 0
     raise SpecError(f"command {args.command!r} is not implemented yet")
 
 

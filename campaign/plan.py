@@ -168,9 +168,11 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     return summary
 
 
-def print_plan_summary(summary: PlanSummary, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
+def print_plan_summary(summary: PlanSummary, out: TextIO | None = None, err: TextIO | None = None,
                        max_rows: int = 30) -> None:
     """The plan table: runs, Gamma, I, grains, steps, estimated core-hours; then totals and warnings."""
+    out = out or sys.stdout
+    err = err or sys.stderr
     header = f"{'run_id':<52} {'Gamma':>6} {'I':>6} {'grains':>8} {'steps':>10} {'core-h':>8}"
     print(header, file=out)
     for run in summary.runs[:max_rows]:

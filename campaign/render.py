@@ -2,7 +2,7 @@
 
 A LIGGGHTS deck can run shell commands, so nothing from the spec reaches a deck as free text:
 numbers go through :func:`deck_number` / :func:`deck_int`, words through :func:`deck_word`,
-which accepts only ``[A-Za-z0-9_.-]``.
+which accepts only ``[A-Za-z0-9_.+-]``.
 """
 from __future__ import annotations
 
@@ -21,8 +21,16 @@ from campaign.templates import templates_root
 _WORD = re.compile(r"^[A-Za-z0-9_.+\-]+$")
 
 
+def _defined(value: Any) -> Any:
+    """Make a filter fail like StrictUndefined when its input is undefined (filters bypass the check)."""
+    if isinstance(value, jinja2.Undefined):
+        value._fail_with_undefined_error()
+    return value
+
+
 def deck_number(value: Any) -> str:
     """A finite real as LIGGGHTS reads it, to 12 significant digits (``0.00039``, ``5e+06``)."""
+    _defined(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpecError(f"deck number expected, got {value!r}")
     if not math.isfinite(value):
@@ -32,6 +40,7 @@ def deck_number(value: Any) -> str:
 
 def deck_int(value: Any) -> str:
     """An integer for a deck (step counts, seeds); refuses non-integers."""
+    _defined(value)
     if isinstance(value, bool) or not isinstance(value, int):
         if isinstance(value, float) and value.is_integer():
             return str(int(value))
@@ -40,9 +49,10 @@ def deck_int(value: Any) -> str:
 
 
 def deck_word(value: Any) -> str:
-    """An identifier or file name for a deck: letters, digits, ``_ . -`` only (no spaces, newlines, ``$``)."""
+    """An identifier or file name for a deck: letters, digits, ``_ . + -`` only (no spaces, newlines, ``$``)."""
+    _defined(value)
     if not isinstance(value, str) or not _WORD.match(value):
-        raise SpecError(f"deck word must match [A-Za-z0-9_.-]+, got {value!r}")
+        raise SpecError(f"deck word must match [A-Za-z0-9_.+-]+, got {value!r}")
     return value
 
 

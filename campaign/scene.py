@@ -14,7 +14,7 @@ from campaign.parameters import BY_KEY, PARAMETERS
 
 G = 9.81  # m/s^2
 #: Volume fraction of the loose random packing that `insert/pack` builds before settling.
-INSERT_PACKING = 0.3
+INSERT_PACKING = 0.2
 #: Gaussian diameters are truncated at this many standard deviations.
 SIZE_TRUNCATION_SIGMA = 2.0
 

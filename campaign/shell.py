@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+from functools import lru_cache
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -68,6 +69,7 @@ def liggghts_command(deck: str, log: str, ranks: int = 1) -> list[str]:
     return ["stdbuf", "-o0", "-e0", *mpi_prefix(ranks), "liggghts", "-in", deck, "-log", log]
 
 
+@lru_cache(maxsize=1)
 def liggghts_version() -> str:
     """The version line LIGGGHTS prints at start, e.g. ``LIGGGHTS-PUBLIC 3.8.0``; ``unknown`` if absent."""
     if shutil.which("liggghts") is None:

@@ -2,8 +2,8 @@
 
 The pieces, each small and tested on its own:
 
-* :func:`effective_state`: one run's state from its own record and the scheduler's view;
-  :func:`select_runs` picks the runs a submission takes from those states.
+* :func:`campaign_states`: each run's state as ``campaign status`` shows it (own record merged with
+  the scheduler's view); :func:`select_runs` picks the runs a submission takes from those states.
 * :func:`render_job_script`: the Jinja job scripts of ``templates/jobs/`` (a base script with blocks,
   one variant per scheduler that ``extends`` it), StrictUndefined, words only through tested filters.
 * :func:`read_submissions` / :func:`record_submission`: ``DIR/scheduler.json``, written atomically.
@@ -37,10 +37,8 @@ from campaign.layout import CampaignLayout
 from campaign.templates import templates_root
 
 SCHEMA = 1
-#: The states :func:`effective_state` gives: a run's own four plus what only a scheduler can tell.
-QUEUED, CANCELLED, TIMEOUT = "queued", "cancelled", "timeout"
 #: Runs ``--only-failed`` takes: they ended without success, by their own account or the scheduler's.
-RETRYABLE = ("failed", CANCELLED, TIMEOUT)
+RETRYABLE = ("failed", "cancelled", "timeout")
 
 
 # --- job scripts -------------------------------------------------------------------------------------
@@ -171,29 +169,6 @@ def utc_now() -> str:
 
 # --- which runs to submit ----------------------------------------------------------------------------
 
-def effective_state(own: str, view: SchedulerView | None) -> str:
-    """One run's state from its own record (``planned|running|done|failed``) and the scheduler's view.
-
-    The run's own ``done`` always wins. A live scheduler task (queued, running) wins over the
-    record. A task that ended while the record still says ``planned`` or ``running`` died before the
-    run could write its end: the scheduler's word (``cancelled``, ``timeout``, ``failed``) is all
-    there is; a task that ended "successfully" without the run recording it counts as ``failed``.
-    """
-    if own == "done":
-        return "done"
-    if view is None or view.state == "unknown":
-        return own
-    if view.state in (QUEUED, "running"):
-        return view.state
-    if own == "failed":
-        return "failed"
-    if view.state in (CANCELLED, TIMEOUT, "failed"):
-        return view.state
-    if view.state == "done":
-        return "failed"
-    return own
-
-
 def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: bool) -> list[str]:
     """The runs a submission takes: ``planned`` ones, or with ``only_failed`` the failed, cancelled
     and timed-out ones. Never a done, running or queued run."""
@@ -201,11 +176,14 @@ def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: 
     return [r for r in run_ids if states.get(r, "planned") in wanted]
 
 
-def campaign_states(layout: CampaignLayout, backend: Backend) -> dict[str, str]:
-    """:func:`effective_state` of every planned run, by run id, in manifest order."""
+def campaign_states(layout: CampaignLayout, backend: Backend | None) -> dict[str, str]:
+    """Every planned run's state as ``campaign status`` shows it (its own record merged with the
+    scheduler's view by :func:`campaign.status.merge_views`), by run id, in manifest order."""
     from campaign.state import read_state
-    views = backend.views(layout)
-    return {r: effective_state(read_state(layout.run(r)).state, views.get(r)) for r in layout.run_ids()}
+    from campaign.status import merge_views
+    own = {r: read_state(layout.run(r)) for r in layout.run_ids()}
+    views = backend.views(layout) if backend is not None else {}
+    return {r: row.state for r, row in merge_views(own, views).items()}
 
 
 class ScriptBackend(Backend, Protocol):
@@ -266,9 +244,8 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
     lock = FileLock(str(layout.scheduler_lock))
     try:
         with lock.acquire(timeout=60):
-            states = campaign_states(layout, backend) if not dry_run or backend.is_present() else \
-                _own_states(layout)
-            run_ids = select_runs(states, states, only_failed)
+            states = campaign_states(layout, backend if backend.is_present() else None)
+            run_ids = select_runs(list(states), states, only_failed)
             counts = dict(Counter(states.values()))
             if not run_ids:
                 return SubmitResult("", [], "", None, counts, dry_run)
@@ -282,8 +259,3 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
     except Timeout as exc:
         raise RunError(f"another campaign submit holds {layout.scheduler_lock} for over 60 s; wait for it, "
                        f"or delete the file if no submit is running") from exc
-
-
-def _own_states(layout: CampaignLayout) -> dict[str, str]:
-    from campaign.state import read_state
-    return {r: read_state(layout.run(r)).state for r in layout.run_ids()}

@@ -1,0 +1,92 @@
+"""Derived scene numbers against closed forms, and the cross-field checks."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from campaign.errors import SpecError
+from campaign.scene import build_scene, rayleigh_time_s, seeds_for, size_distribution
+from campaign.spec import parse_spec
+
+GRID = {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [90]}
+
+
+def run_params(**overrides):
+    params = next(parse_spec({"grid": GRID}).runs())
+    params.update(overrides)
+    return params
+
+
+def test_rayleigh_time_matches_the_measured_15_microseconds():
+    # liggghts-3.8-facts.md: d = 240-360 um, rho = 2650, E = 5e6, nu = 0.3 -> about 15 us
+    assert rayleigh_time_s(120e-6, 2650, 5e6, 0.3) == pytest.approx(1.51e-5, rel=0.01)
+
+
+def test_timestep_fits_whole_steps_per_period_below_the_limit():
+    scene = build_scene(run_params(frames_per_period=4))
+    period = 1 / 28
+    assert scene.steps_per_period * scene.timestep_s == pytest.approx(period, rel=1e-12)
+    assert scene.steps_per_period % 4 == 0 and scene.dump_every_steps * 4 == scene.steps_per_period
+    assert scene.timestep_s <= 0.2 * scene.rayleigh_time_s
+    assert scene.timestep_s > 0.2 * scene.rayleigh_time_s * (1 - 4 / scene.steps_per_period)
+    # frames fall on dump multiples: shaking starts on one
+    assert scene.shake_start_step % scene.dump_every_steps == 0
+    assert scene.shake_steps % scene.steps_per_period == 0
+
+
+def test_gamma_and_inertial_number_closed_forms():
+    scene = build_scene(run_params())
+    w = 2 * math.pi * 28
+    assert scene.gamma == pytest.approx(0.39e-3 * w * w / 9.81, rel=1e-12)
+    assert scene.inertial_number == pytest.approx(0.39e-3 * w / math.sqrt(9.81 * 300e-6), rel=1e-12)
+
+
+def test_size_distribution_is_mass_normalised_and_centred():
+    d, w = size_distribution(300e-6, 0.1, 5)
+    assert d == pytest.approx([240e-6, 270e-6, 300e-6, 330e-6, 360e-6])
+    assert sum(w) == pytest.approx(1.0)
+    assert size_distribution(300e-6, 0.1, 1) == ([300e-6], [1.0])
+    assert size_distribution(300e-6, 0.0, 5) == ([300e-6], [1.0])
+
+
+def test_grain_count_follows_section_slice_and_packing():
+    scene = build_scene(run_params(size_bins=1, grain_diameter_rel_spread=0.0))
+    volume = 0.6 * 90e-6 * 4 * 300e-6
+    assert scene.n_particles == round(volume / (math.pi / 6 * (300e-6) ** 3))
+
+
+def test_seeds_are_distinct_primes_above_10000():
+    for replicate in (0, 1, 99999):
+        seeds = seeds_for(replicate, 14)
+        assert len(set(seeds)) == 14 and min(seeds) > 10000
+        assert all(all(s % k for k in range(2, int(s ** 0.5) + 1)) for s in seeds)
+    assert seeds_for(0, 3) != seeds_for(1, 3)
+
+
+def test_gamma_below_tray_friction_is_a_warning_not_an_error():
+    scene = build_scene(run_params(tray_friction=1.5))
+    assert any("no spreading" in w and "Gamma" in w for w in scene.warnings)
+
+
+def test_thin_layer_warns_and_a_sub_grain_layer_is_refused():
+    thin = build_scene(run_params(section_mm2=20.0))  # 0.5 mm in a 40 mm box: 1.7 d
+    assert any("thin layer" in w for w in thin.warnings)
+    with pytest.raises(SpecError, match=r"less than half a grain; allowed: section_mm2 >= 6 mm2"):
+        build_scene(run_params(section_mm2=4.0))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"tray_length_mm": 41.0}, r"tray_length_mm = 41 mm leaves no room to spread"),
+    ({"box_width_mm": 1.0, "section_mm2": 1.0}, r"box_width_mm = 1 mm is under 5 of the largest grains"),
+    ({"slice_width_d": 1.0}, r"slice_width_d = 1 is narrower than the largest grain"),
+])
+def test_inconsistent_scenes_are_refused(overrides, message):
+    params = run_params()
+    params.update(overrides)
+    with pytest.raises(SpecError, match=message):
+        build_scene(params)
+
+
+def test_short_settling_warns():
+    assert any("settle_s" in w for w in build_scene(run_params(settle_s=0.01)).warnings)
