@@ -1,0 +1,180 @@
+"""The state of one run, kept in ``runs/<run_id>/state.json`` and always written atomically.
+
+States: ``planned`` (also when there is no state file), ``running``, ``done``, ``failed``.
+The file is the run's own record, written by the process that ran it (on this machine or on
+a compute node), so it is the most trustworthy account of what happened; schedulers only add
+their view of queued runs and of runners that died before they could write anything.
+
+Schema (``schema`` 1; keys absent when they do not apply)::
+
+    run_id, state, schema, attempt          attempt counts starts of this run, 1 for the first
+    host, runner_pid, runner_started        the process running the run (psutil create time, s since epoch)
+    child_pid, child_started                the LIGGGHTS (or mpirun) process; its process group id is child_pid
+    ranks, command                          MPI ranks and the argv that was started
+    started_at, finished_at                 UTC ISO 8601
+    wall_s, core_s                          wall seconds and wall x ranks
+    steps, grains_end                       time steps run ("Loop time ... for N steps") and grains at the end
+    particle_steps_per_core_s               sum(steps x grains) / core_s, start-up included
+    exit_code                               LIGGGHTS's exit code (negative: killed by that signal)
+    cause, reason, error_line               failed only: a word (error, exit_code, grains_lost, timeout,
+                                            grains_short, interrupted, incomplete, runner_error), a sentence,
+                                            the ERROR line
+    grains_expected, grains_lost            run.json's derived.n_particles; grains lost after insertion (thermo)
+    warnings                                LIGGGHTS warnings worth a look (fewer insertions, lost atoms)
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from dataclasses import asdict, dataclass, field, fields
+from datetime import datetime, timezone
+from typing import Any
+
+import psutil
+
+from campaign import atomic
+from campaign.errors import LayoutError
+from campaign.layout import RunPaths
+
+SCHEMA = 1
+PLANNED, RUNNING, DONE, FAILED = "planned", "running", "done", "failed"
+STATES = (PLANNED, RUNNING, DONE, FAILED)
+#: Process start times are compared with this tolerance (psutil rounds to clock ticks).
+START_TIME_TOLERANCE_S = 1.0
+
+
+@dataclass
+class RunState:
+    """What ``state.json`` holds; see the module docstring for every key."""
+
+    run_id: str
+    state: str = PLANNED
+    schema: int = SCHEMA
+    attempt: int = 0
+    host: str | None = None
+    runner_pid: int | None = None
+    runner_started: float | None = None
+    child_pid: int | None = None
+    child_started: float | None = None
+    ranks: int | None = None
+    command: list[str] | None = None
+    started_at: str | None = None
+    finished_at: str | None = None
+    wall_s: float | None = None
+    core_s: float | None = None
+    steps: int | None = None
+    grains_end: int | None = None
+    particle_steps_per_core_s: float | None = None
+    exit_code: int | None = None
+    cause: str | None = None
+    reason: str | None = None
+    error_line: str | None = None
+    grains_expected: int | None = None
+    grains_lost: int | None = None
+    warnings: list[str] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON object written to disk: ``None`` fields and an empty ``extra`` are left out."""
+        return {k: v for k, v in asdict(self).items() if v is not None and not (k == "extra" and not v)}
+
+    @classmethod
+    def from_json(cls, obj: dict[str, Any]) -> "RunState":
+        known = {f.name for f in fields(cls)}
+        state = cls(**{k: v for k, v in obj.items() if k in known})
+        state.extra.update({k: v for k, v in obj.items() if k not in known})
+        return state
+
+    @property
+    def finished(self) -> bool:
+        return self.state in (DONE, FAILED)
+
+
+def read_state(paths: RunPaths) -> RunState:
+    """The state of the run in ``paths``; ``planned`` when it has no state file yet."""
+    try:
+        text = paths.state.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return RunState(run_id=paths.run_id)
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise LayoutError(f"{paths.state} is not valid JSON ({exc}); it is written atomically, so something else "
+                          f"wrote it: delete it to mark the run planned again") from exc
+    if obj.get("state") not in STATES:
+        raise LayoutError(f"{paths.state}: state {obj.get('state')!r} is not one of {', '.join(STATES)}; "
+                          f"delete the file to mark the run planned again")
+    return RunState.from_json(obj)
+
+
+def write_state(paths: RunPaths, state: RunState) -> None:
+    """Write ``state`` atomically (a reader sees the old state or the new one, never half)."""
+    atomic.write_json(paths.state, state.to_json())
+
+
+def utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def hostname() -> str:
+    return socket.gethostname()
+
+
+def process_started(pid: int) -> float | None:
+    """The start time (s since epoch) of process ``pid``, or ``None`` if there is no such process."""
+    try:
+        process = psutil.Process(pid)
+        if process.status() == psutil.STATUS_ZOMBIE:  # dead, not yet reaped by its parent
+            return None
+        return process.create_time()
+    except (psutil.NoSuchProcess, psutil.ZombieProcess, psutil.AccessDenied, ValueError):
+        return None
+
+
+def own_identity() -> tuple[int, float]:
+    """This process's pid and start time."""
+    pid = os.getpid()
+    started = process_started(pid)
+    return pid, started if started is not None else time.time()
+
+
+def same_process_alive(pid: int | None, started: float | None) -> bool:
+    """Whether ``pid`` is alive and is still the process that started at ``started`` (not a reused pid)."""
+    if pid is None:
+        return False
+    now_started = process_started(pid)
+    if now_started is None:
+        return False
+    if started is None:
+        return True
+    return abs(now_started - started) <= START_TIME_TOLERANCE_S
+
+
+def stale_reason(state: RunState) -> str | None:
+    """Why a ``running`` state no longer describes a live run on this host, or ``None`` if it may be live.
+
+    A run on another host cannot be checked from here: that gives ``None`` too (see :func:`other_host`).
+    """
+    if state.state != RUNNING or other_host(state):
+        return None
+    if state.runner_pid is None:
+        return "the running state names no runner process"
+    now_started = process_started(state.runner_pid)
+    if now_started is None:
+        return f"its runner (pid {state.runner_pid}) is gone"
+    if state.runner_started is not None and abs(now_started - state.runner_started) > START_TIME_TOLERANCE_S:
+        return (f"its runner pid {state.runner_pid} now belongs to another process "
+                f"(started {now_started - state.runner_started:+.0f} s later)")
+    return None
+
+
+def other_host(state: RunState) -> bool:
+    """Whether ``state`` was written by a runner on another machine (its processes cannot be checked here)."""
+    return state.host is not None and state.host != hostname()
+
+
+def orphan_child_alive(state: RunState) -> bool:
+    """Whether the LIGGGHTS process of a stale run on this host still runs (its runner died, it did not)."""
+    return not other_host(state) and same_process_alive(state.child_pid, state.child_started)
