@@ -125,7 +125,8 @@ def parse_profile(doc: dict[str, Any], source: str = "cluster profile") -> Clust
     for key, value in doc.items():
         where = f"{source}: {key}"
         if key not in KEYS:
-            near = difflib.get_close_matches(key, list(KEYS), n=1, cutoff=0.5)
+            near = [k for k in KEYS if k.startswith(key) or key.startswith(k)] or \
+                difflib.get_close_matches(key, list(KEYS), n=1, cutoff=0.5)
             hint = f"did you mean {near[0]!r}?" if near else f"known keys: {', '.join(sorted(KEYS))}"
             raise SpecError(f"{source}: unknown key {key!r}; {hint}")
         if key in ("scheduler", "partition", "account"):
