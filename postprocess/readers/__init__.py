@@ -1,16 +1,18 @@
 """Dump readers: one module per format, registered explicitly, behind one entry point.
 
-Each format module provides two functions and is registered here with one line::
+Each format module provides four functions and is registered here with one line::
 
-    index_frames(path: Path) -> list[FrameRef]        # where the frames of one file are
-    read_frame(ref: FrameRef, columns: list[str] | None) -> Frame
+    first_timestep(path) -> int                     # cheap: orders the files
+    iter_file(path, columns, select) -> Iterator[(FrameRef, Frame | None)]   # one pass over a file
+    index_frames(path) -> list[FrameRef]            # where each frame is (byte offsets)
+    read_frame(ref, columns) -> Frame               # random access to one indexed frame
 
-:func:`iter_frames` finds the files, asks each format for its index, orders all frames by time
-step and reads them one at a time, so memory holds one frame whatever the size of the dumps.
+:func:`iter_frames` orders the files by their first time step and reads each in one pass, so a
+gzip file is decompressed once and memory holds about one frame whatever the size of the dumps.
 
-Frames whose file ends before the frame does (a run killed while writing) are skipped with a
-:class:`TruncatedFrameWarning` when they are the last frame of the sequence; anywhere else they
-are a :class:`~campaign.errors.ReadError`, because data in the middle of a run is missing.
+A frame whose file ends before the frame does (a run killed while writing) is skipped with a
+:class:`TruncatedFrameWarning` when it is the last frame of the sequence; anywhere else it is a
+:class:`~campaign.errors.ReadError`, because data in the middle of a run is missing.
 """
 from __future__ import annotations
 
@@ -183,13 +185,14 @@ def iter_frames(path_or_glob: str | Path | Sequence[str | Path], columns: Sequen
         Only these are converted by the parser, which is what makes reading fast.
     timestep_s
         The integration time step, s. With it each frame gets
-        ``time_s = (timestep - time_origin_step) * timestep_s``; without it ``time_s`` is None.
+        ``time_s = (timestep - time_origin_step) * timestep_s``; without it ``time_s`` is the
+        dump's own ``ITEM: TIME`` when it has one, else None.
     time_origin_step
         The time step counted as t = 0 (the run.json's ``derived.shake_start_step``).
     format
         Force a registered format instead of guessing it from the suffix.
     every
-        Read only every ``every``-th frame (after ordering); the others are not parsed.
+        Yield only every ``every``-th frame (counted in time order); the others are not parsed.
 
     Yields
     ------
@@ -198,21 +201,44 @@ def iter_frames(path_or_glob: str | Path | Sequence[str | Path], columns: Sequen
     """
     if every < 1:
         raise ReadError(f"every = {every} is not allowed; it must be a whole number >= 1 (1 reads every frame)")
-    refs = index_frames(path_or_glob, format)[::every]
     wanted = None if columns is None else list(columns)
-    for position, ref in enumerate(refs):
-        if not ref.complete:
-            if position == len(refs) - 1:
-                warnings.warn(f"the last frame (step {ref.timestep}) of {ref.path} is cut short "
-                              f"(the run was probably stopped while writing); it is left out",
-                              TruncatedFrameWarning, stacklevel=2)
-                return
-            raise ReadError(f"frame at step {ref.timestep} of {ref.path} is cut short but later frames exist; "
-                            f"the dump is damaged: rerun the run or delete that file")
-        frame = _FORMATS[ref.format].load().read_frame(ref, wanted)
-        if timestep_s is not None:
-            frame.time_s = (frame.timestep - time_origin_step) * timestep_s
-        yield frame
+    files = [(path, format_for(path, format).load()) for path in expand_paths(path_or_glob)]
+    files.sort(key=lambda item: item[1].first_timestep(item[0]))  # stable: ties keep the given order
+    counter = {"seen": 0}
+
+    def select(ref: FrameRef) -> bool:
+        keep = counter["seen"] % every == 0
+        counter["seen"] += 1
+        return keep
+
+    cut: FrameRef | None = None
+    last: FrameRef | None = None
+    for path, module in files:
+        empty = True
+        for ref, frame in module.iter_file(path, wanted, select):
+            empty = False
+            if cut is not None:
+                raise ReadError(f"frame at step {cut.timestep} of {cut.path} is cut short but later frames exist; "
+                                f"the dump is damaged: rerun the run or delete that file")
+            if not ref.complete:
+                cut = ref
+                continue
+            if last is not None and ref.timestep < last.timestep:
+                raise ReadError(f"frames are not in time order: step {ref.timestep} of {ref.path} comes after step "
+                                f"{last.timestep} of {last.path}; read overlapping dump files separately")
+            last = ref
+            if frame is None:
+                continue
+            if timestep_s is not None:
+                frame.time_s = (frame.timestep - time_origin_step) * timestep_s
+            yield frame
+        if empty:
+            raise ReadError(f"dump {path} holds no frame (no 'ITEM: TIMESTEP' line); "
+                            f"is it a `dump custom` text file?")
+    if cut is not None:
+        warnings.warn(f"the last frame (step {cut.timestep}) of {cut.path} is cut short "
+                      f"(the run was probably stopped while writing); it is left out",
+                      TruncatedFrameWarning, stacklevel=2)
 
 
 def missing_column_error(column: str, path: Path, available: Sequence[str]) -> ReadError:

@@ -14,6 +14,7 @@ import re
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -128,3 +129,15 @@ def read_frame(ref: FrameRef, columns: list[str] | None) -> Frame:
     data = pd.DataFrame({name: table[name].astype(np.int64 if name in ("id", "type") else np.float64)
                          for name in names})
     return Frame(timestep=ref.timestep, time_s=None, box=ref.box, data=data, path=ref.path)
+
+
+def first_timestep(path: Path) -> int:
+    """The time step of the file's one frame (from its name)."""
+    return _split_name(path)[1]
+
+
+def iter_file(path: Path, columns: list[str] | None,
+              select: Callable[[FrameRef], bool] = lambda ref: True) -> Iterator[tuple[FrameRef, Frame | None]]:
+    """The one frame of ``path`` as ``(ref, frame)``; ``frame`` None if not selected or cut short."""
+    for ref in index_frames(path):
+        yield ref, (read_frame(ref, columns) if ref.complete and select(ref) else None)
