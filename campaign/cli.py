@@ -45,6 +45,18 @@ def _parser() -> argparse.ArgumentParser:
     # --- submit: campaign.backends.slurm --------------------------------------------------------
     p = sub.add_parser("submit", help="submit the unfinished runs as one scheduler job array")
     p.add_argument("dir", type=Path)
+    p.add_argument("--scheduler", default=None, help="backend (default: the profile's, else slurm)")
+    p.add_argument("--partition", default=None)
+    p.add_argument("--time", dest="time_limit", default=None, metavar="HH:MM:SS", help="time limit per run")
+    p.add_argument("--ranks", type=int, default=None, help="MPI ranks per run (default: the profile's, else 1)")
+    p.add_argument("--throttle", type=int, default=None, metavar="M", help="at most M runs at a time")
+    p.add_argument("--account", default=None)
+    p.add_argument("--sbatch-arg", dest="sbatch_args", action="append", default=[], metavar="ARG",
+                   help="an extra sbatch option, repeatable: --sbatch-arg=--qos=high")
+    p.add_argument("--dry-run", action="store_true", help="print the job script, submit nothing")
+    p.add_argument("--only-failed", action="store_true", help="resubmit only failed, cancelled, timed-out runs")
+    p.add_argument("--profile", type=Path, default=None,
+                   help="cluster profile (default: DIR/cluster.toml, else ~/.config/campaign/cluster.toml)")
 
     # --- predict: campaign.predict ----------------------------------------------------------------
     p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
@@ -86,6 +98,18 @@ def _dispatch(args: argparse.Namespace) -> int:
         print(status_json(statuses) if args.json else format_table(statuses, notes))
         for note in notes if args.json else []:
             print(f"campaign status: note: {note}", file=sys.stderr)
+        return 0
+    if args.command == "submit":
+        from campaign.layout import CampaignLayout
+        from campaign.submit import submit_campaign
+        result = submit_campaign(args.dir, scheduler=args.scheduler, profile_path=args.profile, ranks=args.ranks,
+                                 partition=args.partition, time_limit=args.time_limit, throttle=args.throttle,
+                                 account=args.account, extra_args=args.sbatch_args, dry_run=args.dry_run,
+                                 only_failed=args.only_failed)
+        if result.dry_run and result.script:
+            print(result.script, end="")
+        print(result.summary(CampaignLayout(args.dir), args.only_failed),
+              file=sys.stderr if result.dry_run else sys.stdout)
         return 0
     raise SpecError(f"command {args.command!r} is not implemented yet")
 

@@ -204,8 +204,9 @@ class SubmitResult:
     script_path: Path | None
     counts: dict[str, int]
     dry_run: bool
+    backend: str = "slurm"
 
-    def summary(self, layout: CampaignLayout, backend: str, only_failed: bool) -> str:
+    def summary(self, layout: CampaignLayout, only_failed: bool) -> str:
         tally = ", ".join(f"{n} {s}" for s, n in sorted(self.counts.items()))
         if not self.run_ids:
             hint = ("" if only_failed or not any(self.counts.get(s) for s in RETRYABLE)
@@ -214,7 +215,7 @@ class SubmitResult:
             return f"nothing to submit ({tally}){hint}"
         if self.dry_run:
             return f"dry run: {len(self.run_ids)} run(s) would be submitted ({tally}); nothing was queued"
-        return (f"submitted {len(self.run_ids)} run(s) as {backend} array job {self.job_id} "
+        return (f"submitted {len(self.run_ids)} run(s) as {self.backend} array job {self.job_id} "
                 f"(script {self.script_path}); watch them with: campaign status {layout.root}")
 
 
@@ -248,14 +249,14 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
             run_ids = select_runs(list(states), states, only_failed)
             counts = dict(Counter(states.values()))
             if not run_ids:
-                return SubmitResult("", [], "", None, counts, dry_run)
+                return SubmitResult("", [], "", None, counts, dry_run, name)
             if dry_run:
                 script = backend.render(layout, run_ids, options)
-                return SubmitResult("", run_ids, script, None, counts, True)
+                return SubmitResult("", run_ids, script, None, counts, True, name)
             job_id = backend.submit(layout, run_ids, options)
             latest = read_submissions(layout)[-1]
             path = layout.root / latest.script
-            return SubmitResult(job_id, run_ids, path.read_text(encoding="utf-8"), path, counts, False)
+            return SubmitResult(job_id, run_ids, path.read_text(encoding="utf-8"), path, counts, False, name)
     except Timeout as exc:
         raise RunError(f"another campaign submit holds {layout.scheduler_lock} for over 60 s; wait for it, "
                        f"or delete the file if no submit is running") from exc
