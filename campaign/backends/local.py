@@ -1,0 +1,208 @@
+"""The local backend: runs on this machine, N at a time, each through :func:`campaign.runner.run_one`.
+
+Worker threads take runs from one queue, longest first (by ``est_core_seconds``, which shortens
+the campaign when runs differ in size); the main thread only watches: it turns SIGINT/SIGTERM into
+a stop request, and shows progress. All state handling is in :func:`campaign.runner.run_one`, the
+same code a SLURM array task runs.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from campaign.backends.base import SchedulerView, SubmitOptions
+from campaign.calibrate import write_calibration
+from campaign.layout import CampaignLayout
+from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
+from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, run_one,
+                             select_run_ids, stop_on_signals)
+from campaign.state import DONE, FAILED, RunState, read_state
+
+
+@dataclass
+class CampaignResult:
+    """What one ``campaign run`` did, run by run."""
+
+    outcomes: list[RunOutcome] = field(default_factory=list)
+    stopped_by: str | None = None
+
+    def ran(self, state: str) -> list[RunOutcome]:
+        return [o for o in self.outcomes if o.ran and o.state.state == state]
+
+    @property
+    def skipped(self) -> list[RunOutcome]:
+        return [o for o in self.outcomes if not o.ran]
+
+
+def _will_try(state: RunState, retry_failed: bool) -> bool:
+    """Whether a run may be this invocation's (a first look without the lock; run_one decides under it)."""
+    if state.state == DONE:
+        return False
+    if state.state == FAILED:
+        return retry_failed or state.cause == "interrupted"
+    return True
+
+
+def _number(row: dict[str, str], key: str) -> float:
+    try:
+        return float(row.get(key) or 0.0)
+    except ValueError:
+        return 0.0
+
+
+class _Watch:
+    """The shared tally of a campaign in progress; every method takes the lock."""
+
+    def __init__(self, total: int, done: int, failed: int, work: dict[str, float],
+                 n_steps: dict[str, int], reporter: Reporter) -> None:
+        self.lock = threading.Lock()
+        self.snapshot = CampaignSnapshot(total=total, done=done, failed=failed,
+                                         work_total=sum(work.values()), work_remaining=sum(work.values()))
+        self.work, self.n_steps, self.reporter = work, n_steps, reporter
+        self.steps: dict[str, int] = {}
+        self.t0 = time.monotonic()
+
+    def _partial(self, run_id: str) -> float:
+        n = self.n_steps.get(run_id) or 0
+        return self.work[run_id] * min(1.0, self.steps.get(run_id, 0) / n) if n else 0.0
+
+    def _refresh(self) -> CampaignSnapshot:
+        snap = self.snapshot
+        snap.elapsed_s = time.monotonic() - self.t0
+        snap.running = {rid: (step, self.n_steps.get(rid, 0)) for rid, step in self.steps.items()}
+        return snap
+
+    def started(self, state: RunState) -> None:
+        with self.lock:
+            self.steps[state.run_id] = 0
+            note = f"attempt {state.attempt}, pid {state.child_pid}"
+            self.reporter.event("start", state.run_id, note, self._refresh())
+
+    def step(self, run_id: str, step: int, _n_steps: int) -> None:
+        with self.lock:
+            before = self._partial(run_id)
+            self.steps[run_id] = step
+            gained = self._partial(run_id) - before
+            self.snapshot.work_computed += gained
+            self.snapshot.work_remaining -= gained
+
+    def finished(self, outcome: RunOutcome) -> None:
+        with self.lock:
+            snap = self.snapshot
+            run_id, state = outcome.run_id, outcome.state
+            done_part = self._partial(run_id)
+            self.steps.pop(run_id, None)
+            snap.work_remaining -= self.work[run_id] - done_part
+            if not outcome.ran:
+                snap.skipped += 1
+                snap.work_total -= self.work[run_id]
+                self.reporter.event("skipped", run_id, outcome.note, self._refresh())
+                return
+            if state.state == DONE:
+                snap.done += 1
+                snap.work_computed += self.work[run_id] - done_part
+                words = f"{state.wall_s:.1f} s wall, {state.steps} steps, {state.grains_end} grains"
+                if state.particle_steps_per_core_s:
+                    words += f", {state.particle_steps_per_core_s / 1e6:.2f} M particle-steps/core-s"
+            else:
+                snap.failed += 1
+                words = state.reason or "failed"
+            self.reporter.event(state.state, run_id, words, self._refresh())
+
+    def update(self) -> None:
+        with self.lock:
+            self.reporter.update(self._refresh())
+
+    def close(self) -> None:
+        with self.lock:
+            self.reporter.close(self._refresh())
+
+
+def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int = 1,
+                 only: Sequence[str] | None = None, retry_failed: bool = False, timeout_s: float | None = None,
+                 reporter: Reporter | None = None, stop: StopRequest | None = None,
+                 poll_s: float = POLL_S) -> CampaignResult:
+    """Run the campaign's unfinished runs, ``jobs`` at a time with ``ranks`` MPI ranks each.
+
+    Done runs are left alone, failed ones too unless ``retry_failed`` (interrupted runs are always
+    taken up again), and runs that another live runner holds are skipped. SIGINT/SIGTERM stop every
+    run of this call cleanly (they end ``failed``, cause ``interrupted``). Writes calibration.json.
+    """
+    check_run_options(jobs=jobs, ranks=ranks, timeout_s=timeout_s)
+    layout.require()
+    run_ids = select_run_ids(layout, only)
+    rows = {row["run_id"]: row for row in layout.read_manifest()}
+    states = {run_id: read_state(layout.run(run_id)) for run_id in run_ids}
+    todo = [run_id for run_id in run_ids if _will_try(states[run_id], retry_failed)]
+    todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))
+    work = {rid: _number(rows[rid], "n_particles") * _number(rows[rid], "n_steps") for rid in todo}
+    n_steps = {rid: int(_number(rows[rid], "n_steps")) for rid in todo}
+    left_alone = [states[rid] for rid in run_ids if rid not in work]
+    watch = _Watch(len(run_ids), sum(s.state == DONE for s in left_alone), sum(s.state == FAILED for s in left_alone),
+                   work, n_steps, reporter or PlainReporter())
+    result = CampaignResult()
+    stop = stop or StopRequest()
+    queue: deque[str] = deque(todo)
+    errors: list[BaseException] = []
+    n_workers = min(jobs or default_jobs(ranks), len(todo))
+    workers_left = [n_workers]
+    all_ended = threading.Event()
+
+    def take_runs() -> None:
+        try:
+            while not stop.is_set():
+                try:
+                    run_id = queue.popleft()
+                except IndexError:
+                    return
+                outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
+                                  stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
+                result.outcomes.append(outcome)
+                watch.finished(outcome)
+        except BaseException as exc:  # run_one recorded it in the run's state; stop the other runs too
+            errors.append(exc)
+            stop.set(f"stopped because another run raised {exc!r}")
+        finally:
+            with watch.lock:
+                workers_left[0] -= 1
+                if workers_left[0] == 0:
+                    all_ended.set()
+
+    if n_workers == 0:
+        all_ended.set()
+    with stop_on_signals(stop):
+        for i in range(n_workers):
+            threading.Thread(target=take_runs, name=f"campaign-worker-{i}", daemon=True).start()
+        while not all_ended.wait(poll_s):
+            watch.update()
+    watch.close()
+    write_calibration(layout)
+    if errors:
+        raise errors[0]
+    result.stopped_by = stop.cause if stop.is_set() else None
+    return result
+
+
+class LocalBackend:
+    """This machine: ``submit`` runs the given runs now, in this process, and returns when they end."""
+
+    name = "local"
+
+    def is_present(self) -> bool:
+        return shutil.which("liggghts") is not None
+
+    def submit(self, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions) -> str:
+        if options.dry_run:
+            return f"{sys.executable} -m campaign.cli run {layout.root} --ranks {options.ranks} --only {' '.join(run_ids)}"
+        run_campaign(layout, ranks=options.ranks, only=run_ids, jobs=options.throttle)
+        return f"local:{os.getpid()}"
+
+    def views(self, layout: CampaignLayout) -> dict[str, SchedulerView]:
+        """Nothing beyond the runs' own state files, which are the local record."""
+        return {}

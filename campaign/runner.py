@@ -1,0 +1,448 @@
+"""Running planned runs with LIGGGHTS: one at a time (:func:`run_one`) or N at a time (:func:`run_campaign`).
+
+:func:`run_one` is the whole life of one run, whoever calls it (a local worker thread, or a SLURM
+array task through ``campaign run DIR --task-index I``): claim the run under the campaign lock,
+clear the outputs of an earlier attempt, start LIGGGHTS unbuffered in the run folder, follow its
+screen output, enforce the timeout, stop it on a stop request, and record ``done`` or ``failed``
+with a reason in ``state.json``. Claiming is the only step under the lock, so two runners on one
+folder never run the same run and never wait on each other's runs.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
+from typing import Any
+
+import psutil
+from filelock import FileLock
+
+from campaign import shell
+from campaign.calibrate import write_calibration
+from campaign.errors import LayoutError, SpecError
+from campaign.layout import CampaignLayout, RunPaths
+from campaign.progress import ThermoTail
+from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunState, hostname, orphan_child_alive, other_host,
+                            own_identity, process_started, read_state, same_process_alive, stale_reason,
+                            utc_now, write_state)
+
+#: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
+POLL_S = 1.0
+#: seconds a stopped run gets between SIGTERM and SIGKILL
+GRACE_S = 5.0
+#: a run may hold this fraction fewer grains than run.json plans (LIGGGHTS rounds each size class: ~0.5%)
+GRAINS_SHORT_TOLERANCE = 0.02
+#: what LIGGGHTS prints when insert/pack could not place the whole mass
+INSERTION_WARNING = "Less insertions than requested"
+
+#: the claim lock of each campaign folder, shared by the threads of this process
+_THREAD_LOCK = threading.Lock()
+
+StepCallback = Callable[[str, int, int], None]
+
+
+class StopRequest:
+    """Set by a signal handler (or a test) to stop every run of this process cleanly."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.cause = "stop requested"
+
+    def set(self, cause: str = "stop requested") -> None:
+        self.cause = cause
+        self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        return self._event.wait(timeout_s)
+
+
+@contextmanager
+def stop_on_signals(stop: StopRequest) -> Iterator[StopRequest]:
+    """Within the block, SIGINT (Ctrl-C) and SIGTERM set ``stop`` instead of raising (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+
+    def handler(signum: int, _frame: Any) -> None:
+        stop.set(f"interrupted by {signal.Signals(signum).name}")
+
+    for sig in signals:
+        signal.signal(sig, handler)
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+@dataclass
+class RunOutcome:
+    """What :func:`run_one` did: ``ran`` is False when the run was not this call's to run (``note`` says why)."""
+
+    run_id: str
+    ran: bool
+    state: RunState
+    note: str = ""
+
+
+# --- claiming ---------------------------------------------------------------------------------------------
+
+
+@contextmanager
+def claim_lock(layout: CampaignLayout) -> Iterator[None]:
+    """The campaign's claim lock (``layout.lock``), across processes and across this process's threads."""
+    with _THREAD_LOCK, FileLock(str(layout.lock), timeout=120):
+        yield
+
+
+def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
+           retry_failed: bool, rerun_done: bool) -> tuple[RunState | None, RunState, str]:
+    """Mark the run ``running`` for this process if it is this process's to run.
+
+    Returns (new running state or None, the state found, a note on what was decided).
+    """
+    with claim_lock(layout):
+        found = read_state(paths)
+        note = ""
+        if found.state == DONE and not rerun_done:
+            return None, found, "already done (delete its state.json to run it again)"
+        if found.state == FAILED and not (retry_failed or rerun_done or found.cause == "interrupted"):
+            return None, found, f"failed before ({found.reason}); pass --retry-failed to run it again"
+        if found.state == RUNNING:
+            if other_host(found):
+                return None, found, (f"marked running on host {found.host} (runner pid {found.runner_pid}), which "
+                                     f"cannot be checked from {hostname()}; if that runner is dead, delete "
+                                     f"{paths.state} and run again")
+            why = stale_reason(found)
+            if why is None:
+                return None, found, f"running in another runner (pid {found.runner_pid})"
+            note = f"restarted from the start: {why}"
+        pid, started = own_identity()
+        mine = RunState(run_id=paths.run_id, state=RUNNING, attempt=found.attempt + 1, host=hostname(),
+                        runner_pid=pid, runner_started=started, ranks=ranks, command=command,
+                        started_at=utc_now())
+        write_state(paths, mine)
+    return mine, found, note
+
+
+def _clear_outputs(paths: RunPaths) -> None:
+    """Remove what an earlier attempt of this run wrote (screen, log, dumps, the temporary file of an atomic
+    write its runner was killed in); nothing outside the run's folder."""
+    for path in (paths.screen, paths.log, *paths.root.glob(".*.tmp")):
+        path.unlink(missing_ok=True)
+    if paths.dumps.is_dir():
+        shutil.rmtree(paths.dumps)
+    paths.dumps.mkdir(parents=True, exist_ok=True)
+
+
+# --- stopping processes -------------------------------------------------------------------------------------
+
+
+def _signal_group(pgid: int, sig: int) -> bool:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        return False
+    return True
+
+
+def _session_members(sid: int, not_before: float | None = None) -> list[psutil.Process]:
+    """The processes of session ``sid`` (a run's launcher and its MPI ranks, which get process groups of their
+    own), started no earlier than ``not_before`` (so a reused id never names someone else's processes)."""
+    members = []
+    for process in psutil.process_iter():
+        try:
+            if os.getsid(process.pid) != sid or process.status() == psutil.STATUS_ZOMBIE:
+                continue
+            if not_before is not None and process.create_time() < not_before - START_TIME_TOLERANCE_S:
+                continue
+        except (ProcessLookupError, PermissionError, psutil.Error):
+            continue
+        members.append(process)
+    return members
+
+
+def _kill_session(sid: int, not_before: float | None) -> None:
+    """SIGKILL every process left in session ``sid``, and wait until they are gone."""
+    members = _session_members(sid, not_before)
+    for process in members:
+        try:
+            process.kill()
+        except psutil.Error:
+            pass
+    psutil.wait_procs(members, timeout=GRACE_S)
+
+
+def stop_process_group(proc: subprocess.Popen, grace_s: float = GRACE_S, started: float | None = None) -> None:
+    """SIGTERM the launcher's process group (mpirun passes it to its ranks), SIGKILL the session after ``grace_s``."""
+    _signal_group(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        _signal_group(proc.pid, signal.SIGKILL)
+        proc.wait()
+    _kill_session(proc.pid, started)  # ranks that outlived their launcher
+
+
+def stop_orphan(state: RunState, grace_s: float = GRACE_S) -> None:
+    """Stop the LIGGGHTS processes a dead runner left behind (this host; same process start times only)."""
+    if state.child_pid is None or other_host(state):
+        return
+    if orphan_child_alive(state):
+        _signal_group(state.child_pid, signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline and same_process_alive(state.child_pid, state.child_started):
+            time.sleep(0.1)
+    _kill_session(state.child_pid, state.child_started)
+
+
+# --- the verdict ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Verdict:
+    state: str
+    cause: str | None = None
+    reason: str | None = None
+    grains_lost: int | None = None
+    exit_code: int | None = None
+
+
+def grains_lost(tail: ThermoTail, grains_expected: int | None) -> tuple[int, str | None, str | None]:
+    """Grains lost after insertion, and the cause and sentence if the grain count fails the run.
+
+    Lost: ``Atoms`` fell below the most grains inserted or seen (docs/run-json.md). Insertion incomplete:
+    LIGGGHTS warned ``Less insertions than requested``, or the run holds more than
+    :data:`GRAINS_SHORT_TOLERANCE` fewer grains than run.json's ``n_particles`` (rounding alone gives ~0.5%).
+    """
+    end = tail.grains_end
+    if end is None:
+        return 0, None, None
+    lost = max(0, tail.peak_atoms - end)
+    if lost:
+        return lost, "grains_lost", (f"lost {lost} of {tail.peak_atoms} grains (Atoms fell to {end}); the "
+                                     f"timestep is probably too large: compare timestep_s with rayleigh_time_s "
+                                     f"in run.json")
+    short = (grains_expected - end) if grains_expected else 0
+    if any(INSERTION_WARNING in w for w in tail.warnings):
+        return 0, "insertion_incomplete", (f"insertion incomplete: LIGGGHTS placed {end} of the {grains_expected} "
+                                           f"planned grains ({INSERTION_WARNING}), so the layer is not the planned "
+                                           f"section; raise the insertion height or lower packing_fraction")
+    if grains_expected and short > GRAINS_SHORT_TOLERANCE * grains_expected:
+        return 0, "insertion_incomplete", (f"insertion incomplete: {end} grains, {short} fewer than the "
+                                           f"{grains_expected} planned (allowed: {GRAINS_SHORT_TOLERANCE:.0%} "
+                                           f"fewer); check the insertion region")
+    return 0, None, None
+
+
+def judge(*, exit_code: int, tail: ThermoTail, n_steps: int | None, grains_expected: int | None,
+          timeout_s: float | None = None, timed_out: bool = False, stopped_by: str | None = None) -> Verdict:
+    """Decide ``done`` or ``failed`` (with a cause and a sentence) from how LIGGGHTS ended and what it printed."""
+    lost, lost_cause, lost_words = grains_lost(tail, grains_expected)
+    where = f"at step {tail.step} of {n_steps}" if tail.step is not None else "before its first time step"
+    if stopped_by is not None:
+        return Verdict(FAILED, "interrupted", f"{stopped_by} {where}", lost)
+    if timed_out:
+        return Verdict(FAILED, "timeout", f"timeout: stopped after the limit of {timeout_s:g} s {where}", lost)
+    if tail.error_line:
+        words = f"LIGGGHTS stopped (exit code {exit_code}) {where}: {tail.error_line}"
+        if lost_words:
+            words += f"; {lost_words}"
+        return Verdict(FAILED, "grains_lost" if lost_cause == "grains_lost" else "error", words, lost)
+    if exit_code < 0:
+        return Verdict(FAILED, "exit_code", f"LIGGGHTS was killed by signal {-exit_code} {where}", lost)
+    if exit_code != 0:
+        return Verdict(FAILED, "exit_code", f"LIGGGHTS exited with code {exit_code} {where} without an ERROR "
+                                            f"line; read screen.txt", lost)
+    if lost_cause:
+        return Verdict(FAILED, lost_cause, lost_words, lost)
+    if n_steps is not None and tail.loop_steps < n_steps:
+        return Verdict(FAILED, "incomplete", f"LIGGGHTS ended after {tail.loop_steps} of {n_steps} steps "
+                                             f"without an error; read screen.txt", lost)
+    return Verdict(DONE, grains_lost=lost)
+
+
+# --- one run --------------------------------------------------------------------------------------------------
+
+
+def _run_numbers(paths: RunPaths) -> tuple[int | None, int | None]:
+    derived = paths.read_run_json().get("derived", {})
+    n_steps, n_particles = derived.get("n_steps"), derived.get("n_particles")
+    return (int(n_steps) if n_steps is not None else None, int(n_particles) if n_particles is not None else None)
+
+
+def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: float | None = None,
+            retry_failed: bool = False, rerun_done: bool = False, stop: StopRequest | None = None,
+            on_start: Callable[[RunState], None] | None = None, on_step: StepCallback | None = None,
+            poll_s: float = POLL_S) -> RunOutcome:
+    """Run ``run_id`` to its end unless it is done, failed (without ``retry_failed``) or running elsewhere.
+
+    ``on_start(state)`` is called once LIGGGHTS is started, ``on_step(run_id, step, n_steps)`` whenever a
+    new thermo step is read; both from this thread.
+    The final state is in ``state.json`` and in the returned :class:`RunOutcome`.
+    """
+    paths = layout.run(run_id)
+    if not paths.deck.is_file():
+        raise LayoutError(f"run {run_id}: deck {paths.deck} is missing; plan the campaign again (campaign plan)")
+    n_steps, grains_expected = _run_numbers(paths)
+    command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
+    mine, found, note = _claim(layout, paths, ranks=ranks, command=command,
+                               retry_failed=retry_failed, rerun_done=rerun_done)
+    if mine is None:
+        return RunOutcome(run_id, False, found, note)
+    stop_orphan(found)
+    stop = stop or StopRequest()
+    proc: subprocess.Popen | None = None
+    try:
+        _clear_outputs(paths)
+        if stop.is_set():  # stopped while claiming: do not start at all
+            verdict = Verdict(FAILED, "interrupted", f"{stop.cause} before the start")
+            return RunOutcome(run_id, True, _finish(paths, mine, verdict, ThermoTail(paths.screen), 0.0,
+                                                    ranks, grains_expected), note)
+        with paths.screen.open("wb") as screen:
+            t0 = time.monotonic()
+            proc = shell.popen(command, cwd=paths.root, stdout=screen, stderr=subprocess.STDOUT)
+        mine.child_pid, mine.child_started = proc.pid, process_started(proc.pid)
+        write_state(paths, mine)
+        if on_start is not None:
+            on_start(mine)
+        verdict, tail = _follow(proc, paths, n_steps, grains_expected, timeout_s=timeout_s, stop=stop,
+                                on_step=on_step, poll_s=poll_s)
+        wall_s = time.monotonic() - t0
+    except BaseException as exc:  # a bug or an error of ours: never leave the run marked running
+        if proc is not None and proc.poll() is None:
+            stop_process_group(proc)
+        _finish(paths, mine, Verdict(FAILED, "runner_error", f"the runner failed: {exc!r}"),
+                ThermoTail(paths.screen), 0.0, ranks, grains_expected)
+        raise
+    return RunOutcome(run_id, True, _finish(paths, mine, verdict, tail, wall_s, ranks, grains_expected), note)
+
+
+def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains_expected: int | None, *,
+            timeout_s: float | None, stop: StopRequest, on_step: StepCallback | None,
+            poll_s: float) -> tuple[Verdict, ThermoTail]:
+    """Wait for ``proc``, looking at its screen output every ``poll_s``; stop it on timeout or request."""
+    exited = threading.Event()
+
+    def wait_for_exit() -> None:
+        proc.wait()
+        exited.set()
+
+    threading.Thread(target=wait_for_exit, name=f"wait-{paths.run_id}", daemon=True).start()
+    tail = ThermoTail(paths.screen)
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    timed_out, stopped_by, last_step = False, None, None
+    try:
+        while not exited.wait(poll_s):
+            tail.poll()
+            if on_step is not None and tail.step is not None and tail.step != last_step:
+                last_step = tail.step
+                on_step(paths.run_id, tail.step, n_steps or 0)
+            if stop.is_set():
+                stopped_by = stop.cause
+                break
+            if deadline is not None and time.monotonic() > deadline:
+                timed_out = True
+                break
+    finally:
+        if not exited.is_set():
+            stop_process_group(proc)
+    tail.poll()
+    verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
+                    timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)
+    verdict.exit_code = proc.returncode
+    return verdict, tail
+
+
+def _finish(paths: RunPaths, mine: RunState, verdict: Verdict, tail: ThermoTail, wall_s: float,
+            ranks: int, grains_expected: int | None) -> RunState:
+    """Write the final state of this attempt (the running state plus how it ended)."""
+    core_s = round(wall_s * ranks, 3)
+    final = replace(mine, extra=dict(mine.extra), state=verdict.state, cause=verdict.cause,
+                    reason=verdict.reason, exit_code=verdict.exit_code, finished_at=utc_now(),
+                    wall_s=round(wall_s, 3), core_s=core_s,
+                    steps=tail.loop_steps if tail.loop_steps else tail.step, grains_end=tail.grains_end,
+                    error_line=tail.error_line, grains_lost=verdict.grains_lost or None,
+                    warnings=list(tail.warnings) or None,
+                    grains_expected=grains_expected)
+    if verdict.state == DONE and core_s > 0:
+        final.particle_steps_per_core_s = round(tail.loop_particle_steps / core_s, 1)
+    write_state(paths, final)
+    return final
+
+
+# --- choosing runs ----------------------------------------------------------------------------------------------
+
+
+def available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def default_jobs(ranks: int) -> int:
+    """Runs at a time when not told: the cores divided by the ranks of each run, at least one."""
+    return max(1, available_cores() // max(1, ranks))
+
+
+def check_run_options(*, jobs: int | None, ranks: int, timeout_s: float | None) -> None:
+    """Raise :class:`SpecError` for values of --jobs, --ranks, --timeout that cannot work."""
+    cores = available_cores()
+    if ranks < 1:
+        raise SpecError(f"--ranks {ranks}: MPI ranks per run must be 1 or more (this machine has {cores} cores)")
+    if jobs is not None and jobs < 1:
+        raise SpecError(f"--jobs {jobs}: runs at a time must be 1 or more (default: cores / ranks = "
+                        f"{default_jobs(ranks)}); leave it out for the default")
+    if timeout_s is not None and not timeout_s > 0:
+        raise SpecError(f"--timeout {timeout_s}: the time limit per run must be above 0 s; "
+                        f"leave it out for no limit")
+
+
+def select_run_ids(layout: CampaignLayout, only: Sequence[str] | None = None) -> list[str]:
+    """The planned run ids, in manifest order, restricted to ``only`` (each must be planned)."""
+    planned = layout.run_ids()
+    if not only:
+        return planned
+    unknown = [run_id for run_id in only if run_id not in planned]
+    if unknown:
+        shown = ", ".join(planned[:5]) + (", ..." if len(planned) > 5 else "")
+        raise SpecError(f"--only {' '.join(unknown)}: not a run of {layout.root} (its {len(planned)} runs: "
+                        f"{shown}); see `campaign status {layout.root}`")
+    wanted = set(only)
+    return [run_id for run_id in planned if run_id in wanted]
+
+
+def run_task(layout: CampaignLayout, task_index: int, *, ranks: int = 1, timeout_s: float | None = None,
+             retry_failed: bool = False) -> RunOutcome:
+    """``campaign run DIR --task-index I``: manifest row I through :func:`run_one`, as a job array task runs it.
+
+    SIGINT/SIGTERM (``scancel``, the end of the time limit) stop it cleanly: it ends ``failed``, ``interrupted``.
+    """
+    check_run_options(jobs=None, ranks=ranks, timeout_s=timeout_s)
+    run_id = run_id_at(layout, task_index)
+    with stop_on_signals(StopRequest()) as stop:
+        outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed, stop=stop)
+    if outcome.ran:
+        write_calibration(layout)
+    return outcome
+
+
+def run_id_at(layout: CampaignLayout, task_index: int) -> str:
+    """The run id of manifest row ``task_index`` (0-based), as a job array task names it."""
+    planned = layout.run_ids()
+    if not 0 <= task_index < len(planned):
+        raise SpecError(f"--task-index {task_index}: the manifest of {layout.root} has rows 0 to "
+                        f"{len(planned) - 1}; the job array was submitted for another plan: submit again")
+    return planned[task_index]

@@ -1,0 +1,369 @@
+"""`campaign run`: following screen output, judging a run, claiming, and real smoke runs of LIGGGHTS.
+
+The real runs (``@pytest.mark.liggghts``) use the planner's smoke decks, shortened (~3 s each):
+parallel runs with failures, kill -9 and resume, two runners on one folder, 2 MPI ranks, Ctrl-C.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from campaign.calibrate import measured_throughput, summarize
+from campaign.cli import main
+from campaign.layout import CampaignLayout
+from campaign.progress import JsonReporter, ThermoTail
+from campaign.runner import _claim, judge
+from campaign.state import DONE, FAILED, RUNNING, RunState, read_state, write_state
+
+SCREEN_HEAD = """LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26)
+    Step    Atoms         KinEng 
+       0        0              0 
+insertion: proc 0 at 10 %
+INFO: Particle insertion ins: inserted 372 particle templates (mass 1.4e-05) at step 1
+ - a total of 372 particle templates (mass 1.4e-05) inserted so far.
+     200      372  2.4452446e-10 
+"""
+LOOP = "Loop time of 0.5 on 1 procs for {steps} steps with {atoms} atoms, finish time Mon Dec 14 01:33:49 2026\n"
+
+
+# --- screen output and verdicts (no LIGGGHTS) ----------------------------------------------------------------
+
+
+def test_tail_reads_only_new_bytes_and_waits_for_whole_lines(tmp_path):
+    screen = tmp_path / "screen.txt"
+    screen.write_text(SCREEN_HEAD + "     40")
+    tail = ThermoTail(screen)
+    assert tail.poll()
+    assert (tail.step, tail.atoms, tail.inserted, tail.peak_atoms) == (200, 372, 372, 372)
+    with screen.open("a") as handle:
+        handle.write("0      370  1e-9 \n")  # completes the half line "     40"
+    assert tail.poll() and (tail.step, tail.atoms) == (400, 370)
+    assert not tail.poll()  # nothing new
+    with screen.open("a") as handle:
+        handle.write(LOOP.format(steps=1000, atoms=370) + "ERROR: Lost atoms: original 46 current 46 (./src/thermo.cpp:445)\n"
+                     "Y\x00\xff garbage (./src/thermo.cpp:445)\n")
+    tail.poll()
+    assert tail.loop_steps == 1000 and tail.grains_end == 370 and tail.loop_particle_steps == 370_000
+    assert tail.error_line == "ERROR: Lost atoms: original 46 current 46"
+
+
+def test_tail_started_mid_file_skips_the_broken_first_line(tmp_path):
+    screen = tmp_path / "screen.txt"
+    screen.write_text(SCREEN_HEAD + "".join(f"{s:8d}      372  1e-9\n" for s in range(400, 100_000, 200)))
+    tail = ThermoTail.last_bytes(screen, nbytes=100)
+    assert tail.step == 99_800 and tail.atoms == 372
+
+
+def judged(screen_text: str, tmp_path: Path, *, exit_code: int = 0, **kwargs):
+    screen = tmp_path / "screen.txt"
+    screen.write_text(screen_text)
+    tail = ThermoTail(screen)
+    tail.poll()
+    return judge(exit_code=exit_code, tail=tail, n_steps=kwargs.pop("n_steps", 1000),
+                 grains_expected=kwargs.pop("grains_expected", 372), **kwargs)
+
+
+@pytest.mark.parametrize("text, kwargs, state, cause, words", [
+    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {}, DONE, None, None),
+    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=371), {"grains_expected": 372}, FAILED, "grains_lost",
+     "lost 1 of 372 grains"),
+    (SCREEN_HEAD + "WARNING: Particle insertion: Less insertions than requested (./src/fix_insert.cpp:814)\n"
+     + LOOP.format(steps=1000, atoms=372), {"grains_expected": 380}, FAILED, "insertion_incomplete",
+     "placed 372 of the 380 planned grains"),
+    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {"grains_expected": 400}, FAILED, "insertion_incomplete",
+     "28 fewer than the 400 planned"),
+    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {"grains_expected": 374}, DONE, None, None),
+    (SCREEN_HEAD + LOOP.format(steps=500, atoms=372), {}, FAILED, "incomplete", "after 500 of 1000 steps"),
+    ("ERROR: Unknown command: bogus 1 (./src/input.cpp:259)\n", {"exit_code": 1}, FAILED, "error",
+     "exit code 1) before its first time step: ERROR: Unknown command: bogus 1"),
+    (SCREEN_HEAD, {"exit_code": -9}, FAILED, "exit_code", "killed by signal 9 at step 200 of 1000"),
+    (SCREEN_HEAD, {"exit_code": 3}, FAILED, "exit_code", "exited with code 3 at step 200"),
+    (SCREEN_HEAD, {"exit_code": -15, "timed_out": True, "timeout_s": 2.0}, FAILED, "timeout", "limit of 2 s"),
+    (SCREEN_HEAD, {"exit_code": -15, "stopped_by": "interrupted by SIGINT"}, FAILED, "interrupted",
+     "interrupted by SIGINT at step 200 of 1000"),
+])
+def test_judge(tmp_path, text, kwargs, state, cause, words):
+    verdict = judged(text, tmp_path, **kwargs)
+    assert (verdict.state, verdict.cause) == (state, cause)
+    if words:
+        assert words in verdict.reason
+
+
+def test_snapshot_eta_and_json_lines(capsys):
+    from campaign.progress import CampaignSnapshot
+    snap = CampaignSnapshot(total=4, done=1, running={"r1": (500, 1000)}, work_total=400.0, work_remaining=300.0,
+                            work_computed=100.0, elapsed_s=10.0)
+    assert snap.eta_s == pytest.approx(30.0) and snap.fraction == pytest.approx(0.25)
+    reporter = JsonReporter(sys.stdout)
+    reporter.event("done", "r0", "ok", snap)
+    reporter.close(snap)
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["event"] for line in lines] == ["done", "end"]
+    assert lines[0]["running"] == {"r1": {"step": 500, "n_steps": 1000}} and lines[1]["eta_s"] == 30.0
+
+
+# --- claiming (no LIGGGHTS) ----------------------------------------------------------------------------------
+
+
+def planned_folder(tmp_path: Path, n_runs: int = 1) -> CampaignLayout:
+    layout = CampaignLayout(tmp_path / "camp")
+    layout.root.mkdir()
+    rows = ["run_id,n_particles,n_steps,est_core_seconds"] + [f"r{i},100,1000,1.0" for i in range(n_runs)]
+    layout.manifest.write_text("\n".join(rows) + "\n")
+    for i in range(n_runs):
+        paths = layout.run(f"r{i}")
+        paths.root.mkdir(parents=True)
+        paths.run_json.write_text(json.dumps({"run_id": f"r{i}", "derived": {"n_steps": 1000, "n_particles": 100}}))
+        paths.deck.write_text("run 1000\n")
+    return layout
+
+
+def test_only_one_of_many_threads_claims_a_run(tmp_path):
+    layout = planned_folder(tmp_path)
+    paths = layout.run("r0")
+    claims: list[RunState | None] = []
+    barrier = threading.Barrier(8)
+
+    def claim() -> None:
+        barrier.wait()
+        mine, _found, _note = _claim(layout, paths, ranks=1, command=["x"], retry_failed=False, rerun_done=False)
+        claims.append(mine)
+
+    threads = [threading.Thread(target=claim) for _ in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sum(c is not None for c in claims) == 1
+    assert read_state(paths).state == RUNNING and read_state(paths).attempt == 1
+
+
+def test_claim_leaves_done_and_failed_runs_alone_unless_asked(tmp_path):
+    layout = planned_folder(tmp_path)
+    paths = layout.run("r0")
+    write_state(paths, RunState(run_id="r0", state=DONE, attempt=1))
+    mine, _, note = _claim(layout, paths, ranks=1, command=["x"], retry_failed=True, rerun_done=False)
+    assert mine is None and "already done" in note
+    write_state(paths, RunState(run_id="r0", state=FAILED, attempt=1, cause="error", reason="bad deck"))
+    mine, _, note = _claim(layout, paths, ranks=1, command=["x"], retry_failed=False, rerun_done=False)
+    assert mine is None and "failed before (bad deck); pass --retry-failed" in note
+    write_state(paths, RunState(run_id="r0", state=FAILED, attempt=1, cause="interrupted", reason="SIGINT"))
+    mine, _, _ = _claim(layout, paths, ranks=1, command=["x"], retry_failed=False, rerun_done=False)
+    assert mine is not None and mine.attempt == 2  # an interrupted run is taken up again without asking
+
+
+def test_claim_names_a_run_held_on_another_host(tmp_path):
+    layout = planned_folder(tmp_path)
+    paths = layout.run("r0")
+    write_state(paths, RunState(run_id="r0", state=RUNNING, attempt=1, host="node-7", runner_pid=1))
+    mine, _, note = _claim(layout, paths, ranks=1, command=["x"], retry_failed=True, rerun_done=False)
+    assert mine is None and "host node-7" in note and "delete" in note
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--jobs", "0"], r"--jobs 0: runs at a time must be 1 or more"),
+    (["--ranks", "0"], r"--ranks 0: MPI ranks per run must be 1 or more"),
+    (["--timeout", "-1"], r"--timeout -1.0: the time limit per run must be above 0 s"),
+    (["--task-index", "5"], r"--task-index 5: the manifest of .* has rows 0 to 1"),
+    (["--only", "r9"], r"--only r9: not a run of .* \(its 2 runs: r0, r1\)"),
+])
+def test_bad_run_options_exit_2_with_a_message(tmp_path, capsys, argv, words):
+    layout = planned_folder(tmp_path, n_runs=2)
+    assert main(["run", str(layout.root), *argv]) == 2
+    assert re.search(words, capsys.readouterr().err)
+
+
+def test_run_outside_a_campaign_says_plan_first(tmp_path, capsys):
+    assert main(["run", str(tmp_path)]) == 2
+    assert "campaign plan" in capsys.readouterr().err
+
+
+def test_calibration_summary_and_missing_measurement(tmp_path):
+    assert summarize([4.0, 6.0]) == {"median": 5.0, "mean": 5.0, "std": pytest.approx(2 ** 0.5),
+                                     "rel_spread": pytest.approx(2 ** 0.5 / 5), "min": 4.0, "max": 6.0, "count": 2}
+    layout = planned_folder(tmp_path, n_runs=3)
+    assert measured_throughput(layout) is None
+    for i, value in enumerate([4e6, 6e6]):
+        write_state(layout.run(f"r{i}"), RunState(run_id=f"r{i}", state=DONE, particle_steps_per_core_s=value))
+    assert measured_throughput(layout) == pytest.approx(5e6)  # from the state files, before calibration.json
+
+
+# --- real LIGGGHTS runs ----------------------------------------------------------------------------------------
+
+
+def states(layout: CampaignLayout) -> dict[str, RunState]:
+    return {run_id: read_state(layout.run(run_id)) for run_id in layout.run_ids()}
+
+
+def wait_until(predicate, what: str, timeout_s: float = 180.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"waited {timeout_s} s for {what}"
+        time.sleep(0.05)
+
+
+def start_runner(layout: CampaignLayout, *args: str) -> subprocess.Popen:
+    """``campaign run DIR ARGS`` as a separate process (so it can be killed), output to runner-<n>.txt."""
+    log = layout.root.parent / f"runner-{len(list(layout.root.parent.glob('runner-*.txt')))}.txt"
+    return subprocess.Popen([sys.executable, "-m", "campaign.cli", "run", str(layout.root), *args],
+                            stdout=log.open("w"), stderr=subprocess.STDOUT)
+
+
+def session_alive(sid: int) -> list[int]:
+    """Pids of live (non-zombie) processes in session ``sid``: a run's launcher and its ranks."""
+    alive = []
+    for process in psutil.process_iter():
+        try:
+            if os.getsid(process.pid) == sid and process.status() != psutil.STATUS_ZOMBIE:
+                alive.append(process.pid)
+        except (ProcessLookupError, psutil.Error):
+            pass
+    return alive
+
+
+def no_temporary_files(layout: CampaignLayout) -> bool:
+    return not list(layout.root.rglob("*.tmp"))
+
+
+@pytest.mark.liggghts
+def test_two_jobs_run_in_parallel_and_broken_decks_fail_with_a_reason(finished_campaign):
+    layout, code, roles = finished_campaign
+    assert code == 1
+    by_id = states(layout)
+    rows = {row["run_id"]: row for row in layout.read_manifest()}
+    for role in ("good", "good2"):
+        state = by_id[roles[role]]
+        assert state.state == DONE, state.reason
+        assert state.steps == int(rows[roles[role]]["n_steps"]) and state.attempt == 1
+        assert abs(state.grains_end - int(rows[roles[role]]["n_particles"])) <= 0.005 * state.grains_end + 1
+        assert state.particle_steps_per_core_s > 1e5 and state.core_s == state.wall_s
+        assert layout.run(roles[role]).dump_files()
+    unknown = by_id[roles["unknown"]]
+    assert (unknown.state, unknown.cause, unknown.exit_code) == (FAILED, "error", 1)
+    assert "ERROR: Unknown command: not_a_liggghts_command 1" in unknown.reason
+    exploding = by_id[roles["exploding"]]
+    assert (exploding.state, exploding.cause) == (FAILED, "grains_lost")
+    assert exploding.grains_lost > 0 and "timestep is probably too large" in exploding.reason
+    good, good2 = by_id[roles["good"]], by_id[roles["good2"]]
+    assert good.child_started < good2.child_started < good.child_started + good.wall_s  # they overlapped
+    assert no_temporary_files(layout)
+    calibration = json.loads(layout.calibration.read_text())
+    assert calibration["count"] == 2 and sorted(calibration["runs"]) == sorted([roles["good"], roles["good2"]])
+    assert measured_throughput(layout) == pytest.approx(
+        (good.particle_steps_per_core_s + good2.particle_steps_per_core_s) / 2)
+
+
+@pytest.mark.liggghts
+def test_kill_9_of_the_runner_then_resume_repeats_no_finished_run(smoke_campaign, capsys):
+    layout = smoke_campaign([0.3, 0.39, 0.5, 0.6])
+    runner = start_runner(layout, "--jobs", "2")
+
+    def one_done_one_started() -> bool:
+        found = states(layout).values()
+        return any(s.state == DONE for s in found) and any(s.state == RUNNING and s.child_pid for s in found)
+
+    wait_until(one_done_one_started, "a done run and a started one")
+    runner.kill()
+    runner.wait()
+    before = states(layout)
+    done_bytes = {rid: layout.run(rid).state.read_bytes() for rid, s in before.items() if s.state == DONE}
+    killed = [s for s in before.values() if s.state == RUNNING]
+    assert killed and all(s.runner_pid == runner.pid for s in killed)
+    assert any(session_alive(s.child_pid) for s in killed if s.child_pid)  # LIGGGHTS outlives its runner
+    done_marker = layout.run(next(iter(done_bytes))).dumps / "kept.txt"
+    done_marker.write_text("a finished run's file")
+    for s in killed:
+        (layout.run(s.run_id).dumps / "dump.999999999.txt").write_text("left by the killed attempt")
+
+    capsys.readouterr()
+    assert main(["status", str(layout.root), "--json"]) == 0
+    shown = {row["run_id"]: row for row in json.loads(capsys.readouterr().out)}
+    assert all(f"stale: its runner (pid {runner.pid}) is gone" in shown[s.run_id]["reason"] for s in killed)
+
+    assert main(["run", str(layout.root), "--jobs", "2"]) == 0
+    after = states(layout)
+    assert all(s.state == DONE for s in after.values())
+    assert {rid: layout.run(rid).state.read_bytes() for rid in done_bytes} == done_bytes  # not rerun
+    for s in killed:
+        assert after[s.run_id].attempt == 2 and after[s.run_id].runner_pid == os.getpid()
+        assert not (layout.run(s.run_id).dumps / "dump.999999999.txt").exists()
+        assert not session_alive(s.child_pid)
+    assert done_marker.read_text() == "a finished run's file"
+    assert sum(s.attempt for s in after.values()) == len(after) + len(killed)
+    assert no_temporary_files(layout)
+
+
+@pytest.mark.liggghts
+def test_two_runners_on_one_folder_never_run_a_run_twice(smoke_campaign):
+    layout = smoke_campaign([0.3, 0.39, 0.5, 0.6])
+    first, second = start_runner(layout, "--jobs", "1"), start_runner(layout, "--jobs", "1")
+    assert first.wait(timeout=300) == 0 and second.wait(timeout=300) == 0
+    found = states(layout).values()
+    assert all(s.state == DONE and s.attempt == 1 for s in found)
+    assert {s.runner_pid for s in found} == {first.pid, second.pid}  # both worked, none twice
+
+
+@pytest.mark.liggghts
+def test_two_mpi_ranks_through_a_task_index(smoke_campaign, capsys):
+    layout = smoke_campaign([0.39])
+    assert main(["run", str(layout.root), "--task-index", "0", "--ranks", "2"]) == 0
+    run_id = layout.run_ids()[0]
+    state = read_state(layout.run(run_id))
+    assert state.state == DONE and state.ranks == 2, state.reason
+    assert state.command[:5] == ["stdbuf", "-o0", "-e0", "mpirun", "--allow-run-as-root"] or os.geteuid() != 0
+    assert state.core_s == pytest.approx(2 * state.wall_s, abs=0.01)
+    assert "2 by 1 by 1 MPI processor grid" in layout.run(run_id).screen.read_text()
+    capsys.readouterr()
+    before = layout.run(run_id).state.read_bytes()
+    assert main(["run", str(layout.root), "--task-index", "0", "--ranks", "2"]) == 0  # a requeued task
+    assert "already done" in capsys.readouterr().out
+    assert layout.run(run_id).state.read_bytes() == before
+
+
+@pytest.mark.liggghts
+def test_ctrl_c_stops_the_runs_and_marks_them_interrupted(smoke_campaign):
+    layout = smoke_campaign([0.3, 0.39, 0.5])
+    runner = start_runner(layout, "--jobs", "2")
+
+    def two_stepping() -> bool:
+        going = [s for s in states(layout).values() if s.state == RUNNING and s.child_pid]
+        return len(going) == 2 and all(ThermoTail.last_bytes(layout.run(s.run_id).screen).step for s in going)
+
+    wait_until(two_stepping, "two runs past their first time step")
+    started = {s.run_id: s for s in states(layout).values() if s.state == RUNNING}
+    runner.send_signal(signal.SIGINT)
+    assert runner.wait(timeout=60) == 1
+    after = states(layout)
+    for run_id, was in started.items():
+        assert (after[run_id].state, after[run_id].cause) == (FAILED, "interrupted")
+        assert "interrupted by SIGINT at step" in after[run_id].reason
+        assert not session_alive(was.child_pid)
+    (never_started,) = set(after) - set(started)
+    assert after[never_started].state == "planned"
+    assert no_temporary_files(layout)
+    resumed = next(iter(started))
+    assert main(["run", str(layout.root), "--only", resumed]) == 0  # taken up again without --retry-failed
+    assert read_state(layout.run(resumed)).attempt == 2
+
+
+@pytest.mark.liggghts
+def test_timeout_stops_a_run_and_json_progress_tells_machines(smoke_campaign, capsys):
+    layout = smoke_campaign([0.39])
+    capsys.readouterr()
+    assert main(["run", str(layout.root), "--timeout", "1", "--json-progress"]) == 1
+    events = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [e["event"] for e in events if e["event"] != "progress"] == ["start", "failed", "end"]
+    assert events[-1]["failed"] == 1 and events[-1]["total"] == 1
+    state = read_state(layout.run(layout.run_ids()[0]))
+    assert (state.state, state.cause) == (FAILED, "timeout") and "limit of 1 s" in state.reason
+    assert not session_alive(state.child_pid)

@@ -1,0 +1,83 @@
+"""`campaign status`: the table, --json, and the merge of the runs' own states with a scheduler's view."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from campaign.backends.base import SchedulerView
+from campaign.cli import main
+from campaign.layout import CampaignLayout
+from campaign.state import RunState
+from campaign.status import merge_views, scheduler_views
+
+
+def own(state: str, **fields) -> RunState:
+    return RunState(run_id="r0", state=state, **fields)
+
+
+@pytest.mark.parametrize("own_state, own_fields, view, shown, source", [
+    ("done", {}, "failed", "done", "state.json"),          # the run's own end wins
+    ("failed", {"reason": "bad deck"}, "running", "failed", "state.json"),
+    ("planned", {}, "queued", "queued", "scheduler"),     # nothing of its own yet: the scheduler shows through
+    ("planned", {}, "running", "running", "scheduler"),
+    ("planned", {}, "cancelled", "cancelled", "scheduler"),
+    ("planned", {}, "timeout", "timeout", "scheduler"),
+    ("planned", {}, "failed", "failed", "scheduler"),
+    ("planned", {}, "done", "planned", "state.json"),     # a scheduler 'done' alone proves nothing
+    ("running", {"host": "node-3", "runner_pid": 5}, "timeout", "timeout", "scheduler"),  # died, never wrote
+    ("running", {"host": "node-3", "runner_pid": 5}, "cancelled", "cancelled", "scheduler"),
+    ("running", {"host": "node-3", "runner_pid": 5}, "running", "running", "state.json"),
+    ("running", {"host": "node-3", "runner_pid": 5}, "queued", "running", "state.json"),
+])
+def test_merge_views(own_state, own_fields, view, shown, source):
+    merged = merge_views({"r0": own(own_state, **own_fields)},
+                         {"r0": SchedulerView("r0", view, job_id="17_0", detail=f"slurm says {view.upper()}")})
+    row = merged["r0"]
+    assert (row.state, row.source, row.job_id) == (shown, source, "17_0")
+    if source == "scheduler":
+        assert row.reason.startswith(f"slurm says {view.upper()}")
+
+
+def test_merge_without_views_keeps_own_states_and_names_other_hosts():
+    merged = merge_views({"r0": own("running", host="node-3", runner_pid=5), "r1": RunState(run_id="r1")}, {})
+    assert merged["r0"].state == "running" and merged["r0"].reason == "on host node-3, pid 5"
+    assert merged["r1"].state == "planned" and merged["r1"].reason is None
+
+
+def test_scheduler_views_come_from_the_backends_named_in_scheduler_json(tmp_path):
+    layout = CampaignLayout(tmp_path)
+    assert scheduler_views(layout) == ({}, [])
+    layout.scheduler.write_text(json.dumps({"backend": "local"}))
+    assert scheduler_views(layout) == ({}, [])
+    layout.scheduler.write_text("{broken")
+    views, notes = scheduler_views(layout)
+    assert views == {} and "not valid JSON" in notes[0]
+
+
+@pytest.mark.liggghts
+def test_status_table_and_json_of_a_finished_campaign(finished_campaign, capsys):
+    layout, _code, roles = finished_campaign
+    capsys.readouterr()
+    assert main(["status", str(layout.root)]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[0].split() == ["run", "state", "progress", "wall", "try", "reason"]
+    lines = {line.split()[0]: line for line in table[1:5]}
+    assert lines[roles["good"]].split()[1:3] == ["done", "100%"]
+    assert "failed" in lines[roles["unknown"]] and "Unknown command: not_a_liggghts_command" in lines[roles["unknown"]]
+    assert "lost" in lines[roles["exploding"]]
+    assert table[5] == "4 runs: 2 done, 2 failed"
+
+    assert main(["status", str(layout.root), "--json"]) == 0
+    rows = {row["run_id"]: row for row in json.loads(capsys.readouterr().out)}
+    assert list(rows) == layout.run_ids()
+    assert rows[roles["good"]]["state"] == "done" and rows[roles["good"]]["reason"] is None
+    assert rows[roles["good"]]["progress"] == 1.0 and rows[roles["good"]]["wall_s"] > 0
+    assert (rows[roles["exploding"]]["state"], rows[roles["exploding"]]["cause"]) == ("failed", "grains_lost")
+    assert rows[roles["exploding"]]["step"] < rows[roles["exploding"]]["n_steps"]
+    assert "Unknown command" in rows[roles["unknown"]]["reason"]
+
+
+def test_status_of_a_folder_that_is_not_a_campaign(tmp_path, capsys):
+    assert main(["status", str(tmp_path)]) == 2
+    assert "campaign plan" in capsys.readouterr().err
