@@ -22,6 +22,12 @@ from campaign.state import DONE, FAILED, PLANNED, RUNNING, RunState, other_host,
 SHOWN_THROUGH = ("queued", "running", "cancelled", "timeout", "failed")
 #: scheduler states that end a ``running`` state whose runner never wrote its end
 ENDS_RUNNING = ("cancelled", "timeout", "failed")
+#: scheduler states that show through a ``failed`` own state: a resubmitted task still queued, or the
+#: scancel / time limit that ended the task which ran it. A task whose run fails on its own ends FAILED,
+#: never CANCELLED or TIMEOUT; SLURM signals the runner and LIGGGHTS at once, so the runner may record
+#: LIGGGHTS's exit code rather than ``interrupted``. (``running`` does not: the task that wrote
+#: ``failed`` shows RUNNING until its process ends, and a resubmitted one writes ``running`` at once.)
+SHOWN_OVER_FAILED = ("queued", "cancelled", "timeout")
 
 
 @dataclass
@@ -70,7 +76,9 @@ def merge_views(own_states: dict[str, RunState], views: dict[str, SchedulerView]
     """Merge the runs' own states with a scheduler's views, run by run (the rule is in the module docstring).
 
     A ``running`` own state is ended by a scheduler ``cancelled``/``timeout``/``failed`` (its runner died
-    without writing); a ``planned`` one shows any of ``queued``/``running``/``cancelled``/``timeout``/``failed``.
+    without writing); a ``planned`` one shows any of ``queued``/``running``/``cancelled``/``timeout``/``failed``;
+    a ``failed`` one shows a resubmitted task that is ``queued``, or the ``cancelled``/``timeout`` that
+    ended its task. ``done`` always stays.
     """
     merged: dict[str, RunStatus] = {}
     for run_id, own in own_states.items():
@@ -79,7 +87,8 @@ def merge_views(own_states: dict[str, RunState], views: dict[str, SchedulerView]
         if view is not None:
             row.job_id = view.job_id
             shows = (own.state == PLANNED and view.state in SHOWN_THROUGH) or \
-                    (own.state == RUNNING and view.state in ENDS_RUNNING)
+                    (own.state == RUNNING and view.state in ENDS_RUNNING) or \
+                    (own.state == FAILED and view.state in SHOWN_OVER_FAILED)
             if shows:
                 row.state, row.source = view.state, "scheduler"
                 row.reason = view.detail or f"the scheduler says {view.state}"
@@ -97,7 +106,9 @@ def scheduler_views(layout: CampaignLayout) -> tuple[dict[str, SchedulerView], l
         return {}, []
     except json.JSONDecodeError as exc:
         return {}, [f"{layout.scheduler} is not valid JSON ({exc}); scheduler views left out"]
-    if isinstance(record, dict):
+    if isinstance(record, dict) and isinstance(record.get("submissions"), list):  # campaign.submit's record
+        names = sorted({str(s.get("backend", "slurm")) for s in record["submissions"] if isinstance(s, dict)})
+    elif isinstance(record, dict):
         names = record.get("backends") or [record.get("backend", "slurm")]
     else:
         names = ["slurm"]

@@ -21,6 +21,7 @@ import shlex
 import sys
 from collections import Counter
 from collections.abc import Iterable, Mapping
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from functools import lru_cache
@@ -242,9 +243,10 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
     if not dry_run and not backend.is_present():
         raise RunError(f"scheduler {name!r} is not available here (its commands are not on PATH); "
                        f"submit from a login node of the cluster, or try --dry-run to see the script")
-    lock = FileLock(str(layout.scheduler_lock))
+    # a dry run writes nothing, not even the lock file
+    lock = nullcontext() if dry_run else FileLock(str(layout.scheduler_lock)).acquire(timeout=60)
     try:
-        with lock.acquire(timeout=60):
+        with lock:
             states = campaign_states(layout, backend if backend.is_present() else None)
             run_ids = select_runs(list(states), states, only_failed)
             counts = dict(Counter(states.values()))

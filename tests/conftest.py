@@ -17,6 +17,7 @@ from campaign.layout import CampaignLayout
 from campaign.runner import stop_orphan
 from campaign.state import read_state
 from specs import write_spec
+from slurm_fixture import slurm_cluster  # noqa: F401  (the session's one-node SLURM for @pytest.mark.slurm)
 
 #: the shortest smoke runs that still settle, release and shake: about 35k steps of 372 grains (~3 s)
 SHORT_SMOKE = {"preset": "smoke", "settle_s": 0.02, "shake_s": 0.04}
