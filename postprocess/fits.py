@@ -95,6 +95,23 @@ def _rms(values: FloatArray) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
 
+def _first_guess(x: FloatArray, h: FloatArray) -> tuple[float, float]:
+    """Width and centre from the second moment of the hump: the contiguous samples around the
+    maximum of a 5-sample running mean that stay above a tenth of it (noise far away left out)."""
+    if x.size < 3:
+        return math.nan, math.nan
+    smooth = np.convolve(h, np.ones(5) / 5.0, mode="same") if h.size >= 5 else h
+    peak = int(np.argmax(smooth))
+    above = smooth > 0.1 * smooth[peak]
+    low = peak
+    while low > 0 and above[low - 1]:
+        low -= 1
+    high = peak
+    while high < h.size - 1 and above[high + 1]:
+        high += 1
+    return second_moment_width(x[low: high + 1], h[low: high + 1])
+
+
 def fit_parabola(x_m: ArrayLike, h_m: ArrayLike, central_fraction: float = CENTRAL_FRACTION,
                  iterations: int = 2) -> ParabolaFit:
     """The paper's second-order polynomial fit of h(x) on the central part of the profile.
@@ -105,7 +122,8 @@ def fit_parabola(x_m: ArrayLike, h_m: ArrayLike, central_fraction: float = CENTR
         Profile samples: positions (m) and heights (m), evenly spaced.
     central_fraction : float
         Fit where ``|x - x_c| < central_fraction * W/2``; ``W`` and ``x_c`` start from the second
-        moment and are then taken from the previous fit (``iterations`` times).
+        moment of the hump (samples above a tenth of the smoothed maximum, so that noise far from
+        the layer does not count) and are then taken from the previous fit (``iterations`` times).
     iterations : int
         Number of fits (each refines the central window).
 
@@ -117,7 +135,7 @@ def fit_parabola(x_m: ArrayLike, h_m: ArrayLike, central_fraction: float = CENTR
     """
     x = np.asarray(x_m, dtype=float)
     h = np.asarray(h_m, dtype=float)
-    width, centre = second_moment_width(x, h)
+    width, centre = _first_guess(x, h)
     if not math.isfinite(width) or width <= 0:
         return ParabolaFit.failed()
     n_points = 0

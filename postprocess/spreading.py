@@ -36,11 +36,13 @@ MIN_FRAMES = 6
 MIN_R2 = 0.9
 #: A slope within this many standard errors of zero: ``no_spreading``.
 SPREADING_SIGMAS = 2.0
-#: A cross-section that changes by more than this (relative, max - min over median): ``section_not_constant``.
+#: A cross-section whose median over the last third of the frames differs from that over the first
+#: third by more than this (relative): ``section_not_constant``. Medians, so that noise of measured
+#: profiles does not count as drift.
 MAX_SECTION_DRIFT = 0.02
 #: Frames per window of the local slopes (at least), and the share of the fitted frames per window.
 LOCAL_MIN_FRAMES = 5
-LOCAL_WINDOW_SHARE = 0.25
+LOCAL_WINDOW_SHARE = 0.15
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 15485863
 
@@ -233,6 +235,17 @@ class SpreadingResult:
         return self.line.slope_stderr
 
 
+def section_drift(section_series_m2: ArrayLike) -> float:
+    """Relative change of ``S(t)``: median of the last third of the frames against the first third."""
+    s_series = np.asarray(section_series_m2, dtype=float)
+    s_series = s_series[np.isfinite(s_series)]
+    if s_series.size < 3:
+        return math.nan
+    third = max(1, s_series.size // 3)
+    first, last = float(np.median(s_series[:third])), float(np.median(s_series[-third:]))
+    return abs(last - first) / abs(first) if first else math.nan
+
+
 def classify(n_frames: int, n_fitted: int, line: LineFit, section_drift: float,
              min_frames: int = MIN_FRAMES) -> tuple[str, str]:
     """The run's flag and why, in words. Checked in this order; the first that applies wins:
@@ -296,10 +309,7 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, s
     n_frames = int(finite.sum())
     drift = math.nan
     if section_series_m2 is not None:
-        s_series = np.asarray(section_series_m2, dtype=float)
-        s_series = s_series[np.isfinite(s_series)]
-        if s_series.size:
-            drift = float((s_series.max() - s_series.min()) / np.median(s_series))
+        drift = section_drift(section_series_m2)
     w0 = float(w[finite][0]) if n_frames else math.nan
     start = transient_end_index(np.where(finite, shape_deviation, np.nan), tolerance) if n_frames else None
     if start is None:

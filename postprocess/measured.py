@@ -1,0 +1,212 @@
+"""Measured (laser-style) profiles: a CSV of ``t_s, x_m, h_m`` through the same fits as the DEM runs.
+
+Each time ``t_s`` holds one profile sampled on evenly spaced ``x_m`` (any number of samples,
+noise allowed). Per profile: the section ``S = sum h dx``, the paper's polynomial fit (``W``,
+``H``, residuals) and the flatness of the profile inside the fitted support (for the transient).
+The width used in the W^3 law is the polynomial's: a laser profile carries noise far from the
+droplet, which the second moment would weigh with ``x^2``.
+
+Then the spreading law (:mod:`postprocess.spreading`) and a fit of the local ``mu(H)`` to the
+paper's Eq. (10), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))`` (:func:`fit_height_law`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike
+from scipy.optimize import curve_fit
+
+from campaign.errors import ReadError
+from postprocess.fits import ParabolaFit, fit_parabola, profile_moments, shape_deviation
+from postprocess.frictionlaws import MU_0, N_GRAINS, height_friction
+from postprocess.spreading import SpreadingResult, analyse_spreading
+
+COLUMNS = ("t_s", "x_m", "h_m")
+#: Fewest samples of one profile.
+MIN_SAMPLES = 8
+#: The flatness is measured where |x - x_c| < this fraction of the fitted W/2 ...
+FLATNESS_WINDOW = 1.1
+
+
+def read_profiles_csv(path: Path) -> pd.DataFrame:
+    """The profiles of a CSV with columns ``t_s`` (s), ``x_m`` (m), ``h_m`` (m), sorted by t then x."""
+    path = Path(path)
+    try:
+        table = pd.read_csv(path)
+    except FileNotFoundError:
+        raise ReadError(f"profiles file {path} does not exist; give a CSV with columns t_s, x_m, h_m") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ReadError(f"profiles file {path} is not a readable CSV ({exc}); "
+                        f"give a CSV with a header line t_s,x_m,h_m") from None
+    missing = [c for c in COLUMNS if c not in table.columns]
+    if missing:
+        raise ReadError(f"profiles file {path} has no column {', '.join(repr(c) for c in missing)} "
+                        f"(it has {', '.join(map(str, table.columns))}); the columns must be t_s (s), x_m (m), "
+                        f"h_m (m): rename them, converting mm to m")
+    for column in COLUMNS:
+        values = pd.to_numeric(table[column], errors="coerce")
+        bad = values.isna() | ~np.isfinite(values)
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ReadError(f"profiles file {path}: column {column!r} holds {table[column].iloc[row]!r} on data row "
+                            f"{row + 1}, which is not a finite number; fix or delete that row")
+        table[column] = values.astype(float)
+    if (table["t_s"] < 0).any():
+        raise ReadError(f"profiles file {path}: t_s = {table['t_s'].min()!r} s is negative; times are counted "
+                        f"from the start of shaking, >= 0 s")
+    counts = table.groupby("t_s").size()
+    if len(counts) == 0 or counts.min() < MIN_SAMPLES:
+        few = float(counts.idxmin()) if len(counts) else math.nan
+        raise ReadError(f"profiles file {path}: the profile at t_s = {few} s has {int(counts.min()) if len(counts) else 0} "
+                        f"samples; each profile needs at least {MIN_SAMPLES} x_m values")
+    return table.sort_values(["t_s", "x_m"], kind="stable").reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class ProfileSeries:
+    """Per-time results of the profile fits (arrays over time, SI units)."""
+
+    t_s: np.ndarray
+    section_m2: np.ndarray
+    fits: list[ParabolaFit]
+    shape_deviation: np.ndarray
+
+    @property
+    def width_fit_m(self) -> np.ndarray:
+        return np.array([f.width_m for f in self.fits])
+
+    @property
+    def height_m(self) -> np.ndarray:
+        return np.array([f.height_m for f in self.fits])
+
+    @property
+    def residual_rms(self) -> np.ndarray:
+        return np.array([f.residual_rms for f in self.fits])
+
+
+def fit_profiles(table: pd.DataFrame) -> ProfileSeries:
+    """Section, polynomial fit and shape deviation of each profile of a ``t_s, x_m, h_m`` table."""
+    times, sections, fits, deviations = [], [], [], []
+    for t, group in table.groupby("t_s", sort=True):
+        x = group["x_m"].to_numpy()
+        h = group["h_m"].to_numpy()
+        dx = float(np.median(np.diff(x))) if x.size > 1 else math.nan
+        fit = fit_parabola(x, h)
+        deviation = math.nan
+        if fit.ok:
+            window = np.abs(x - fit.centre_m) < FLATNESS_WINDOW * fit.width_m / 2
+            _, variance, fourth = profile_moments(x[window], h[window])
+            deviation = shape_deviation(variance, fourth)
+        times.append(float(t))
+        sections.append(float(h.sum() * dx))
+        fits.append(fit)
+        deviations.append(deviation)
+    return ProfileSeries(np.array(times), np.array(sections), fits, np.array(deviations))
+
+
+@dataclass(frozen=True)
+class HeightLawFit:
+    """Eq. (10) fitted to local (H, mu) points; errors from the fit's covariance (0 for fixed values)."""
+
+    mu_inf: float
+    mu_0: float
+    n_grains: float
+    mu_inf_stderr: float
+    mu_0_stderr: float
+    n_grains_stderr: float
+    free: tuple[str, ...]
+    n_points: int
+    ok: bool
+
+    def as_dict(self) -> dict:
+        return {"law": "mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))", "mu_inf": self.mu_inf, "mu_0": self.mu_0,
+                "n_grains": self.n_grains, "mu_inf_stderr": self.mu_inf_stderr, "mu_0_stderr": self.mu_0_stderr,
+                "n_grains_stderr": self.n_grains_stderr, "free": list(self.free), "n_points": self.n_points,
+                "ok": self.ok}
+
+
+def fit_height_law(height_m: ArrayLike, mu: ArrayLike, grain_diameter_m: float, mu_0: float | None = MU_0,
+                   n_grains: float | None = N_GRAINS) -> HeightLawFit:
+    """Fit ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))`` (Eq. 10) to local friction points.
+
+    By default only ``mu_inf`` is free and ``mu_0 = 0.37``, ``N = 7.8`` are the paper's values for
+    every run, as in the paper; pass ``mu_0=None`` and/or ``n_grains=None`` to fit them too (that
+    needs heights spanning several N d).
+
+    Parameters
+    ----------
+    height_m, mu : array_like
+        Local maximum heights (m) and friction coefficients (dimensionless); NaNs are dropped.
+    grain_diameter_m : float
+        ``d`` (m).
+    mu_0, n_grains : float or None
+        Fixed values, or None to fit them.
+
+    Returns
+    -------
+    HeightLawFit
+        ``ok`` False (and NaNs) with fewer points than free parameters + 2, or when the fit fails.
+    """
+    h = np.asarray(height_m, dtype=float)
+    m = np.asarray(mu, dtype=float)
+    keep = np.isfinite(h) & np.isfinite(m)
+    h, m = h[keep], m[keep]
+    free = ("mu_inf",) + (("mu_0",) if mu_0 is None else ()) + (("n_grains",) if n_grains is None else ())
+    nan = math.nan
+    if h.size < len(free) + 2:
+        return HeightLawFit(nan, nan, nan, nan, nan, nan, free, int(h.size), False)
+    guess = {"mu_inf": float(m.max()), "mu_0": max(0.05, float(m.min()) - 0.1),
+             "n_grains": max(1.0, float(np.median(h)) / grain_diameter_m)}
+    bounds = {"mu_inf": (0.0, 3.0), "mu_0": (0.0, 3.0), "n_grains": (0.1, 200.0)}
+
+    def model(heights: np.ndarray, *values: float) -> np.ndarray:
+        p = dict(zip(free, values))
+        return height_friction(heights, p["mu_inf"], p.get("mu_0", mu_0), p.get("n_grains", n_grains),
+                               grain_diameter_m)
+
+    try:
+        params, covariance = curve_fit(model, h, m, p0=[guess[k] for k in free],
+                                       bounds=([bounds[k][0] for k in free], [bounds[k][1] for k in free]),
+                                       maxfev=20000)
+    except (RuntimeError, ValueError):
+        return HeightLawFit(nan, nan, nan, nan, nan, nan, free, int(h.size), False)
+    errors = np.sqrt(np.diag(covariance)) if np.all(np.isfinite(covariance)) else np.full(len(free), nan)
+    value = dict(zip(free, map(float, params)))
+    error = dict(zip(free, map(float, errors)))
+    return HeightLawFit(value["mu_inf"], value.get("mu_0", mu_0), value.get("n_grains", n_grains),
+                        error["mu_inf"], error.get("mu_0", 0.0), error.get("n_grains", 0.0), free, int(h.size), True)
+
+
+@dataclass(frozen=True)
+class MeasuredResult:
+    series: ProfileSeries
+    spreading: SpreadingResult
+    height_law: HeightLawFit
+    height_law_free: HeightLawFit
+    section_m2: float
+
+
+def analyse_measured(table: pd.DataFrame, amplitude_m: float, frequency_hz: float,
+                     grain_diameter_m: float) -> MeasuredResult:
+    """Steps 3-5 on measured profiles: fits, W^3 law, mu_eff, local mu(H) and the Eq. (10) fit.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Columns ``t_s`` (s), ``x_m`` (m), ``h_m`` (m) (see :func:`read_profiles_csv`).
+    amplitude_m, frequency_hz : float
+        Tray amplitude ``a`` (m) and frequency ``f`` (Hz).
+    grain_diameter_m : float
+        ``d`` (m), for the height law.
+    """
+    series = fit_profiles(table)
+    section = float(np.nanmedian(series.section_m2))
+    result = analyse_spreading(series.t_s, series.width_fit_m, series.height_m, series.shape_deviation, section,
+                               amplitude_m, frequency_hz, section_series_m2=series.section_m2)
+    law = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m)
+    free = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m, mu_0=None, n_grains=None)
+    return MeasuredResult(series, result, law, free, section)
