@@ -61,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     # --- predict: campaign.predict ----------------------------------------------------------------
     p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
     p.add_argument("dir", type=Path)
+    p.add_argument("--mu", type=float, default=0.60,
+                   help="assumed basal friction coefficient (default 0.60, the paper's mu_d)")
     return parser
 
 
@@ -110,6 +112,11 @@ def _dispatch(args: argparse.Namespace) -> int:
             print(result.script, end="")
         print(result.summary(CampaignLayout(args.dir), args.only_failed),
               file=sys.stderr if result.dry_run else sys.stdout)
+        return 0
+    if args.command == "predict":
+        from campaign.predict import predict_campaign, print_prediction_summary
+        predictions = predict_campaign(args.dir, mu=args.mu)
+        print_prediction_summary(predictions, args.dir)
         return 0
     raise SpecError(f"command {args.command!r} is not implemented yet")
 

@@ -1,0 +1,266 @@
+"""``campaign predict DIR``: the continuum model's W(t) and W^3 slope for every planned run.
+
+For each run of the manifest, the layer of section ``S`` is released from the confining box of
+width ``L`` (a rectangle) and spread by the continuum model (:mod:`postprocess.continuum`) with an
+assumed basal friction (default ``mu_d = 0.60``, the paper's sand). Written beside the manifest:
+
+* ``DIR/prediction.csv``: one row per run: ``run_id, mu_assumed, w3_slope_m3_s, transient_s,
+  required_shake_s, planned_shake_s, enough_shaking``.
+* ``DIR/predictions/<run_id>.csv``: ``t_s, width_m, height_m`` (second-moment width and maximum
+  height) over ``[0, max(planned_shake_s, required_shake_s)]``, so a run planned too short still
+  shows when the spreading law would have been measurable.
+
+How long to shake (:func:`required_shake_time_s`): the rectangle needs ``1.4 tau`` to come within 5%
+of the parabola (``tau = L^3/(72 S U)``, see :data:`postprocess.continuum.RECTANGLE_TRANSIENT_TAU`);
+then the W^3 slope needs a window to be fitted over: ``tau`` (``W^3`` grows by ``L^3`` in it) and at
+least :data:`MEASURING_WINDOW_PERIODS` vibration periods, whichever is longer. ``w3_slope_m3_s`` is
+fitted to the model's W^3 over that window, and equals Eq. (9) to about 1e-3. A run whose ``mu`` is
+at or above ``Gamma`` does not spread: slope 0, transient and required time ``inf``.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from campaign.atomic import write_text
+from campaign.errors import LayoutError, SpecError
+from campaign.layout import CampaignLayout
+from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, SpreadingPrediction, cell_centres,
+                                   rectangle_profile, self_similar_time_s, spread)
+from postprocess.frictionlaws import ConstantFriction, FrictionLaw
+from postprocess.theory import spreading_coefficient_m_s
+
+__all__ = ["DEFAULT_MU", "MEASURING_WINDOW_PERIODS", "PREDICTION_COLUMNS", "TRACE_COLUMNS", "RunPrediction",
+           "required_shake_time_s", "box_release_transient_s", "predict_box_release", "predict_run",
+           "predict_campaign", "print_prediction_summary"]
+
+#: Assumed basal friction: the dynamic friction coefficient of the paper's Fontainebleau sand.
+DEFAULT_MU = 0.60
+#: The W^3 slope is fitted over at least this many vibration periods after the transient.
+MEASURING_WINDOW_PERIODS = 10
+# File names beside the manifest (campaign.layout does not know them yet).
+PREDICTION = "prediction.csv"
+PREDICTIONS = "predictions"
+PREDICTION_COLUMNS = ("run_id", "mu_assumed", "w3_slope_m3_s", "transient_s", "required_shake_s",
+                      "planned_shake_s", "enough_shaking")
+TRACE_COLUMNS = ("t_s", "width_m", "height_m")
+_SI_KEYS = ("amplitude_m", "frequency_hz", "section_m2", "box_width_m", "shake_s")
+
+
+def box_release_transient_s(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
+                            mu: float = DEFAULT_MU, g: float = 9.81) -> float:
+    """How long the initial transient of a layer released from a box lasts (s).
+
+    ``1.4 tau``, ``tau = L^3/(72 S U)``: after it the profile stays within 5% of the parabola.
+
+    Parameters
+    ----------
+    amplitude_m, frequency_hz : float
+        Tray amplitude ``a`` (m) and frequency ``f`` (Hz).
+    section_m2 : float
+        Cross-section ``S`` (m^2).
+    box_width_m : float
+        Box width ``L`` (m).
+    mu : float
+        Assumed basal friction (dimensionless).
+    g : float
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    float
+        The transient (s); inf if the layer does not spread (``mu >= Gamma``).
+    """
+    u = float(spreading_coefficient_m_s(mu, amplitude_m, frequency_hz, g))
+    return RECTANGLE_TRANSIENT_TAU * self_similar_time_s(section_m2, box_width_m, u)
+
+
+def required_shake_time_s(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
+                          mu: float = DEFAULT_MU) -> float:
+    """Shaking needed to leave the initial transient and then fit the W^3 slope (s).
+
+    ``1.4 tau + max(tau, 10 / f)`` with ``tau = L^3/(72 S U)`` and ``U = a omega beta(Gamma/mu)/(2 mu)``.
+
+    Parameters
+    ----------
+    amplitude_m : float
+        Tray amplitude ``a`` (m).
+    frequency_hz : float
+        Vibration frequency ``f`` (Hz).
+    section_m2 : float
+        Cross-section ``S`` of the layer (m^2).
+    box_width_m : float
+        Width ``L`` of the confining box along the vibration (m).
+    mu : float
+        Assumed basal friction (dimensionless).
+
+    Returns
+    -------
+    float
+        The shaking time (s); inf if ``mu >= Gamma`` (the layer does not spread at all).
+    """
+    transient = box_release_transient_s(amplitude_m, frequency_hz, section_m2, box_width_m, mu)
+    if math.isinf(transient):
+        return math.inf
+    tau = transient / RECTANGLE_TRANSIENT_TAU
+    return transient + max(tau, MEASURING_WINDOW_PERIODS / frequency_hz)
+
+
+def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
+                        duration_s: float, friction: float | FrictionLaw = DEFAULT_MU, height: str = "max",
+                        g: float = 9.81, cells_across_box: int = 64, frames: int = 201) -> SpreadingPrediction:
+    """The continuum model for a layer of section ``S`` released from a box of width ``L``.
+
+    Parameters
+    ----------
+    amplitude_m, frequency_hz : float
+        Tray amplitude ``a`` (m) and frequency ``f`` (Hz).
+    section_m2, box_width_m : float
+        Cross-section ``S`` (m^2) and box width ``L`` (m).
+    duration_s : float
+        Shaking time to predict (s).
+    friction, height, g :
+        As in :func:`postprocess.continuum.spread`.
+    cells_across_box : int
+        Resolution: cells across the initial rectangle (64 gives W^3 slopes to about 1e-4).
+    frames : int
+        Output times, evenly spaced over ``[0, duration_s]``.
+
+    Returns
+    -------
+    SpreadingPrediction
+        On a grid that the layer never reaches the ends of (enlarged and re-run if it does).
+    """
+    law: FrictionLaw = ConstantFriction(friction) if isinstance(friction, (int, float)) else friction
+    dx = box_width_m / cells_across_box
+    h0 = section_m2 / box_width_m
+    u_max = float(np.max(spreading_coefficient_m_s(law(np.linspace(0.0, h0, 257)), amplitude_m,
+                                                   frequency_hz, g)))
+    width_end = ((math.sqrt(20 / 12) * box_width_m) ** 3 + 72 * section_m2 * u_max * duration_s) ** (1 / 3)
+    half_length = 0.6 * width_end + 8 * dx
+    times = np.linspace(0.0, duration_s, frames)
+    for _ in range(8):
+        cells = 2 * math.ceil(half_length / dx)
+        x = cell_centres(0.5 * cells * dx, cells)
+        prediction = spread(x, rectangle_profile(x, box_width_m, section_m2), times, amplitude_m,
+                            frequency_hz, law, height=height, g=g)  # type: ignore[arg-type]
+        if not prediction.reached_edge:
+            return prediction
+        half_length *= 1.5
+    raise RuntimeError("the layer keeps reaching the ends of the grid")  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class RunPrediction:
+    """The continuum prediction of one planned run (SI units)."""
+
+    run_id: str
+    mu_assumed: float
+    w3_slope_m3_s: float
+    transient_s: float
+    required_shake_s: float
+    planned_shake_s: float
+    enough_shaking: bool
+    t_s: np.ndarray
+    width_m: np.ndarray
+    height_m: np.ndarray
+    tray_length_m: float | None = None
+
+    @property
+    def leaves_tray(self) -> bool:
+        """The predicted layer grows wider than the tray before the planned shaking ends."""
+        if self.tray_length_m is None:
+            return False
+        return bool(np.any(self.width_m[self.t_s <= self.planned_shake_s] > self.tray_length_m))
+
+
+def _si_value(si: dict[str, Any], key: str, run_id: str) -> float:
+    try:
+        value = float(si[key])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise LayoutError(f"run {run_id}: run.json has no usable si.{key}; plan the campaign again "
+                          f"(campaign plan)") from exc
+    if not math.isfinite(value) or value <= 0:
+        raise LayoutError(f"run {run_id}: si.{key} = {value!r} must be a positive number")
+    return value
+
+
+def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU) -> RunPrediction:
+    """Predict one run from the ``si`` block of its run.json (see docs/run-json.md)."""
+    a, f, s, box, shake = (_si_value(si, key, run_id) for key in _SI_KEYS)
+    transient = box_release_transient_s(a, f, s, box, mu)
+    required = required_shake_time_s(a, f, s, box, mu)
+    duration = shake if math.isinf(required) else max(shake, required)
+    model = predict_box_release(a, f, s, box, duration, friction=mu)
+    slope = 0.0 if math.isinf(transient) else model.w3_slope_m3_s(start_s=transient)
+    tray = si.get("tray_length_m")
+    return RunPrediction(run_id=run_id, mu_assumed=mu, w3_slope_m3_s=slope, transient_s=transient,
+                         required_shake_s=required, planned_shake_s=shake, enough_shaking=shake >= required,
+                         t_s=model.t_s, width_m=model.width_m, height_m=model.max_height_m,
+                         tray_length_m=float(tray) if tray is not None else None)
+
+
+def _cell(value: Any) -> str:
+    return repr(float(value)) if isinstance(value, (float, np.floating)) else str(value)
+
+
+def _csv(header: tuple[str, ...], rows: list[list[Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([[_cell(v) for v in row] for row in rows])
+    return buffer.getvalue()
+
+
+def predict_campaign(campaign_dir: Path, mu: float = DEFAULT_MU) -> list[RunPrediction]:
+    """Predict every planned run of ``campaign_dir`` and write ``prediction.csv`` and ``predictions/``.
+
+    Raises :class:`~campaign.errors.SpecError` for a ``mu`` outside (0, 10) and
+    :class:`~campaign.errors.LayoutError` if the folder is not a planned campaign.
+    """
+    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and 0 < mu < 10):
+        raise SpecError(f"--mu = {mu!r} must be a friction coefficient in (0, 10), e.g. 0.6 (the paper's mu_d)")
+    layout = CampaignLayout(campaign_dir).require()
+    predictions = []
+    for run_id in layout.run_ids():
+        record = layout.run(run_id).read_run_json()
+        predictions.append(predict_run(run_id, record.get("si", {}), mu))
+    for p in predictions:
+        rows = [[t, w, h] for t, w, h in zip(p.t_s, p.width_m, p.height_m)]
+        write_text(layout.root / PREDICTIONS / f"{p.run_id}.csv", _csv(TRACE_COLUMNS, rows))
+    table = [[p.run_id, p.mu_assumed, p.w3_slope_m3_s, p.transient_s, p.required_shake_s, p.planned_shake_s,
+              p.enough_shaking] for p in predictions]
+    write_text(layout.root / PREDICTION, _csv(PREDICTION_COLUMNS, table))
+    return predictions
+
+
+def print_prediction_summary(predictions: list[RunPrediction], campaign_dir: Path,
+                             out: TextIO | None = None, err: TextIO | None = None) -> None:
+    """One line per run on ``out``; a warning on ``err`` for runs shaken too briefly or leaving the tray."""
+    out = out or sys.stdout
+    err = err or sys.stderr
+    for p in predictions:
+        slope_mm3 = p.w3_slope_m3_s * 1e9
+        print(f"{p.run_id}: mu = {p.mu_assumed:g}, dW^3/dt = {slope_mm3:.4g} mm^3/s, transient "
+              f"{p.transient_s:.3g} s, needs {p.required_shake_s:.3g} s of shaking, planned "
+              f"{p.planned_shake_s:.3g} s", file=out)
+        if math.isinf(p.required_shake_s):
+            print(f"campaign predict: warning: {p.run_id}: mu = {p.mu_assumed:g} >= Gamma: the continuum model "
+                  f"predicts no spreading", file=err)
+        elif not p.enough_shaking:
+            print(f"campaign predict: warning: {p.run_id}: shake_s = {p.planned_shake_s:g} s is shorter than the "
+                  f"{p.required_shake_s:.3g} s needed to leave the initial transient and fit the W^3 slope; "
+                  f"raise shake_s", file=err)
+        if p.leaves_tray:
+            print(f"campaign predict: warning: {p.run_id}: the layer is predicted to grow wider than the tray "
+                  f"({p.tray_length_m * 1e3:g} mm) before the shaking ends", file=err)  # type: ignore[operator]
+    print(f"wrote {Path(campaign_dir) / PREDICTION} and {len(predictions)} files in "
+          f"{Path(campaign_dir) / PREDICTIONS}", file=out)
+
