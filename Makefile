@@ -13,7 +13,7 @@ PYTEST_ARGS ?=
 # program -> Debian package that provides it
 DEBS := liggghts:liggghts mpirun:openmpi-bin stdbuf:coreutils slurmctld:slurmctld slurmd:slurmd \
         sbatch:slurm-client munged:munge
-DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt:liggghts-doc /usr/lib/x86_64-linux-gnu/libpmix.so:libpmix-dev
+DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt.gz:liggghts-doc /usr/lib/x86_64-linux-gnu/libpmix.so:libpmix-dev
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
