@@ -50,7 +50,7 @@ AccountingStorageType   = (null)
 JobCompHost             = localhost
 JobCompLoc              = {jobcomp}
 JobCompType             = jobcomp/filetxt
-MaxArraySize            = 1001
+MaxArraySize            = {max_array_size}
 MinJobAge               = 600 sec
 """
 
@@ -100,7 +100,7 @@ def test_parse_sbatch_job_id():
 
 
 def test_parse_config():
-    config = parse_config(CONFIG.format(jobcomp="/x/jobcomp.txt"))
+    config = parse_config(CONFIG.format(jobcomp="/x/jobcomp.txt", max_array_size=1001))
     assert config["JobCompLoc"] == "/x/jobcomp.txt" and config["MaxArraySize"] == "1001"
 
 
@@ -122,8 +122,9 @@ class FakeSlurm:
     """Answers squeue, scontrol and sbatch like SLURM would, from fixed text; records the calls."""
 
     def __init__(self, squeue: str, scontrol: str, jobcomp_path: Path, squeue_code: int = 0,
-                 squeue_error: str = "") -> None:
+                 squeue_error: str = "", max_array_size: int = 1001) -> None:
         self.squeue, self.scontrol, self.jobcomp_path = squeue, scontrol, jobcomp_path
+        self.max_array_size = max_array_size
         self.squeue_code, self.squeue_error = squeue_code, squeue_error
         self.calls: list[list[str]] = []
 
@@ -133,7 +134,8 @@ class FakeSlurm:
         if argv[0] == "squeue":
             return subprocess.CompletedProcess(argv, self.squeue_code, self.squeue, self.squeue_error)
         if argv[:3] == ["scontrol", "show", "config"]:
-            return subprocess.CompletedProcess(argv, 0, CONFIG.format(jobcomp=self.jobcomp_path), "")
+            text = CONFIG.format(jobcomp=self.jobcomp_path, max_array_size=self.max_array_size)
+            return subprocess.CompletedProcess(argv, 0, text, "")
         if argv[:3] == ["scontrol", "-o", "show"]:
             lines = [line for line in self.scontrol.splitlines() if f"ArrayJobId={argv[4]} " in line]
             return subprocess.CompletedProcess(argv, 0, "\n".join(lines) + "\n", "")
@@ -206,6 +208,17 @@ def test_no_submission_means_no_scheduler_call(tmp_path, fake_slurm):
     (tmp_path / "manifest.csv").write_text("run_id\nr0\n")
     assert SlurmBackend(command=["c"]).views(CampaignLayout(tmp_path)) == {}
     assert fake.calls == []
+
+
+def test_submit_refuses_indices_above_max_array_size(tmp_path, fake_slurm):
+    from campaign.backends.base import SubmitOptions
+    fake = fake_slurm("", max_array_size=3)
+    layout = campaign_with_submissions(tmp_path / "camp")
+    backend = SlurmBackend(command=["c"])
+    with pytest.raises(RunError, match=r"manifest row 3 is above this cluster's array task limit "
+                                       r"\(MaxArraySize = 3, so indices 0-2\); split the campaign"):
+        backend.submit(layout, ["r0", "r3"], SubmitOptions())
+    assert not any(call[0] == "sbatch" for call in fake.calls)
 
 
 # --- merging with the runs' own states ------------------------------------------------------------------
