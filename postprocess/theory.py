@@ -117,27 +117,47 @@ def _slip_function(u: FloatArray) -> tuple[FloatArray, FloatArray]:
     return g, dg
 
 
+def _newton_slip_duration(x: FloatArray, u: FloatArray) -> FloatArray:
+    """Newton's method on ``g(u) = x`` from ``u``; stops once every step is below 1e-8 relative.
+
+    Convergence is quadratic (``error ~ step^2``), so the last step leaves an error below 1e-16.
+    """
+    for _ in range(40):
+        g, dg = _slip_function(u)
+        step = (g - x) / dg
+        u = u - step
+        if not np.any(np.abs(step) > 1e-8 * u):
+            break
+    return u
+
+
+def _start_table() -> tuple[FloatArray, FloatArray]:
+    """``u(x)`` on 513 points of the Newton range, by Newton from above (``u = min(3x, pi)``).
+
+    Starting there is safe: ``u* <= 3x`` since ``g(u) >= u/3``, ``u* <= pi`` since ``g(pi) = pi/2 >= x``,
+    and ``g`` is convex, so the iterates decrease monotonically to the root.
+    """
+    x = np.linspace(math.sqrt(_SERIES_X_MAX) * (1 - 1e-3), 0.5 * math.pi, 513)
+    return x, _newton_slip_duration(x, np.minimum(3.0 * x, math.pi))
+
+
 def _solve_slip_duration(big_x: FloatArray) -> FloatArray:
-    """Solve ``g(u) = sqrt(X)`` for ``u`` in ``(0, pi]``, given ``0 < X = q^2 - 1 <= pi^2/4``."""
+    """Solve ``g(u) = sqrt(X)`` for ``u`` in ``(0, pi]``, given ``0 < X = q^2 - 1 <= pi^2/4``.
+
+    The threshold series below ``X = 0.1``; above, Newton's method from a tabulated start (accurate
+    to ~1e-6, so two steps reach rounding).
+    """
     u = np.empty_like(big_x)
     series = big_x < _SERIES_X_MAX
     xs = big_x[series]
     u[series] = np.sqrt(xs * _horner(_THRESHOLD_SERIES, xs))
     newton = ~series
     x = np.sqrt(big_x[newton])
-    # Newton from above: u* <= 3x since g(u) >= u/3, u* <= pi since g(pi) = pi/2 >= x, and g is
-    # convex, so the iterates decrease monotonically to the root (quadratically, 5-6 steps).
-    un = np.minimum(3.0 * x, math.pi)
-    for _ in range(30):
-        g, dg = _slip_function(un)
-        step = (g - x) / dg
-        un = un - step
-        if not np.any(np.abs(step) > 1e-9 * un):
-            g, dg = _slip_function(un)  # one more step: quadratic convergence, error ~1e-18
-            un = un - (g - x) / dg
-            break
-    u[newton] = un
+    u[newton] = _newton_slip_duration(x, np.interp(x, _START_X, _START_U))
     return u
+
+
+_START_X, _START_U = _start_table()
 
 
 def slip_duration(gamma_over_mu: ArrayLike) -> FloatArray:
