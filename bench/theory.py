@@ -17,17 +17,22 @@ machine, in this run (the machine is shared; absolute times vary from run to run
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 from collections.abc import Callable
 
 import numpy as np
 
 from campaign.predict import predict_box_release
+from postprocess.continuum import SpreadingPrediction
 from postprocess.slider import measure_beta
 from postprocess.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
 
-DEMO = {"amplitude_m": 0.39e-3, "frequency_hz": 28.0, "section_m2": 90e-6, "box_width_m": 0.04,
-        "duration_s": 1.0}
+
+
+def demo_prediction() -> SpreadingPrediction:
+    """The demo run: a = 0.39 mm, f = 28 Hz, S = 90 mm^2, box 40 mm, shaken 1 s, mu = 0.6."""
+    return predict_box_release(0.39e-3, 28.0, 90e-6, 0.04, 1.0, friction=0.6)
 
 
 def best_of(repeats: int, work: Callable[[], object]) -> float:
@@ -54,8 +59,8 @@ def main() -> None:
     print(f"beta, 1e6 values in (1, 10):            {beta_all * 1e3:8.2f} ms  = {beta_all / sine:6.1f} x sin")
     print(f"beta, 1e6 values in (1, 1.862]:         {beta_low * 1e3:8.2f} ms  = {beta_low / sine:6.1f} x sin")
 
-    prediction = predict_box_release(**DEMO)  # warm up, and count the steps
-    model = best_of(args.repeats, lambda: predict_box_release(**DEMO))
+    prediction = demo_prediction()  # warm up, and count the steps
+    model = best_of(args.repeats, demo_prediction)
     cells = prediction.x_m.size
     h = np.linspace(0.0, 1.0, cells)
 
@@ -71,7 +76,7 @@ def main() -> None:
           f" W^3 slope {prediction.w3_slope_m3_s(start_s=0.3):.4e} m^3/s")
 
     for q in (1.5, 3.0):
-        slider = best_of(args.repeats, lambda q=q: measure_beta(q))
+        slider = best_of(args.repeats, functools.partial(measure_beta, q))
         print(f"slider measure_beta({q:g}):               {slider * 1e3:8.2f} ms  = {slider / sine:6.1f} x sin(1e6)")
 
 

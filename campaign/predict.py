@@ -32,7 +32,7 @@ import numpy as np
 from campaign.atomic import write_text
 from campaign.errors import LayoutError, SpecError
 from campaign.layout import CampaignLayout
-from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, SpreadingPrediction, cell_centres,
+from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, cell_centres,
                                    rectangle_profile, self_similar_time_s, spread)
 from postprocess.frictionlaws import ConstantFriction, FrictionLaw
 from postprocess.theory import spreading_coefficient_m_s
@@ -114,7 +114,7 @@ def required_shake_time_s(amplitude_m: float, frequency_hz: float, section_m2: f
 
 
 def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
-                        duration_s: float, friction: float | FrictionLaw = DEFAULT_MU, height: str = "max",
+                        duration_s: float, friction: float | FrictionLaw = DEFAULT_MU, height: HeightArgument = "max",
                         g: float = 9.81, cells_across_box: int = 64, frames: int = 201) -> SpreadingPrediction:
     """The continuum model for a layer of section ``S`` released from a box of width ``L``.
 
@@ -150,7 +150,7 @@ def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: flo
         cells = 2 * math.ceil(half_length / dx)
         x = cell_centres(0.5 * cells * dx, cells)
         prediction = spread(x, rectangle_profile(x, box_width_m, section_m2), times, amplitude_m,
-                            frequency_hz, law, height=height, g=g)  # type: ignore[arg-type]
+                            frequency_hz, law, height=height, g=g)
         if not prediction.reached_edge:
             return prediction
         half_length *= 1.5

@@ -102,7 +102,7 @@ class SpreadingPrediction:
 def cell_centres(half_length_m: float, cells: int) -> FloatArray:
     """Centres of ``cells`` equal cells covering ``[-half_length_m, half_length_m]`` (m)."""
     dx = 2.0 * half_length_m / cells
-    return -half_length_m + dx * (np.arange(cells) + 0.5)
+    return np.asarray(-half_length_m + dx * (np.arange(cells) + 0.5), dtype=np.float64)
 
 
 def _edges(x_m: FloatArray) -> FloatArray:

@@ -3,9 +3,11 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 import pytest
+from numpy.typing import ArrayLike, NDArray
 
 from postprocess import continuum, frictionlaws, theory
 
@@ -94,8 +96,10 @@ def test_grid_convergence_is_second_order() -> None:
 def test_mass_is_conserved_to_round_off() -> None:
     x = grid(48)
     h = continuum.roof_profile(x, BOX_M, SECTION_M2, top_width_m=0.01)
-    for friction, height in [(MU, "max"), (frictionlaws.ExponentialHeightFriction(0.6), "local"),
-                             (frictionlaws.ExponentialHeightFriction(0.6), "max")]:
+    cases: list[tuple[float | frictionlaws.FrictionLaw, continuum.HeightArgument]] = [
+        (MU, "max"), (frictionlaws.ExponentialHeightFriction(0.6), "local"),
+        (frictionlaws.ExponentialHeightFriction(0.6), "max")]
+    for friction, height in cases:
         prediction = continuum.spread(x, h, np.linspace(0, 0.5, 11), AMPLITUDE_M, FREQUENCY_HZ, friction,
                                       height=height)
         np.testing.assert_allclose(prediction.section_m2, SECTION_M2, rtol=1e-13)
@@ -127,7 +131,8 @@ def test_a_rectangle_converges_to_the_self_similar_parabola() -> None:
 
 @pytest.mark.parametrize(("make", "expected"), [(continuum.rectangle_profile, continuum.RECTANGLE_TRANSIENT_TAU),
                                                 (continuum.roof_profile, continuum.ROOF_TRANSIENT_TAU)])
-def test_transient_lasts_1_4_tau_for_a_rectangle_and_0_4_tau_for_a_roof(make, expected: float) -> None:
+def test_transient_lasts_1_4_tau_for_a_rectangle_and_0_4_tau_for_a_roof(make: Callable[..., np.ndarray],
+                                                                         expected: float) -> None:
     # Dimensionless: S = L = 1 and U = 1/72 give tau = 1 (a, f are then unused).
     x = continuum.cell_centres(1.0, 512)
     h = make(x, 1.0, 1.0)
@@ -151,7 +156,7 @@ class _ConstantU:
                 hi = mid
         self.mu = 0.5 * (lo + hi)
 
-    def __call__(self, height_m: np.ndarray) -> np.ndarray:
+    def __call__(self, height_m: ArrayLike) -> NDArray[np.float64]:
         return np.full(np.shape(height_m), self.mu)
 
 
