@@ -39,21 +39,9 @@ from postprocess.frictionlaws import ConstantFriction, FrictionLaw
 from postprocess.theory import spreading_coefficient_m_s
 
 __all__ = [
-    "SpreadingPrediction",
-    "cell_centres",
-    "rectangle_profile",
-    "roof_profile",
-    "parabola_profile",
-    "measured_profile",
-    "second_moment_width",
-    "parabola_fit",
-    "parabola_distance",
-    "stable_time_step_s",
-    "self_similar_time_s",
-    "spread",
-    "transient_time_s",
-    "RECTANGLE_TRANSIENT_TAU",
-    "ROOF_TRANSIENT_TAU",
+    "SpreadingPrediction", "cell_centres", "rectangle_profile", "roof_profile", "parabola_profile",
+    "measured_profile", "second_moment_width", "parabola_fit", "parabola_distance", "stable_time_step_s",
+    "self_similar_time_s", "spread", "transient_time_s", "RECTANGLE_TRANSIENT_TAU", "ROOF_TRANSIENT_TAU",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -142,21 +130,8 @@ def _piecewise_linear_cell_averages(x_m: FloatArray, knots_x: ArrayLike, knots_h
 def rectangle_profile(x_m: ArrayLike, width_m: float, section_m2: float, centre_m: float = 0.0) -> FloatArray:
     """The layer as released from a confining box: height ``S/L`` over the box width ``L``.
 
-    Parameters
-    ----------
-    x_m : array_like
-        Uniform cell centres (m).
-    width_m : float
-        Box width ``L`` (m).
-    section_m2 : float
-        Cross-section ``S`` (m^2).
-    centre_m : float
-        Centre of the box (m).
-
-    Returns
-    -------
-    ndarray
-        Exact cell averages of the rectangle (m); they sum to ``S/dx``.
+    ``x_m`` uniform cell centres (m), ``width_m`` the box width ``L`` (m), ``section_m2`` the
+    section ``S`` (m^2), ``centre_m`` the box centre (m). Returns exact cell averages (m).
     """
     h0 = section_m2 / width_m
     lo, hi = centre_m - 0.5 * width_m, centre_m + 0.5 * width_m
@@ -165,25 +140,11 @@ def rectangle_profile(x_m: ArrayLike, width_m: float, section_m2: float, centre_
 
 def roof_profile(x_m: ArrayLike, base_width_m: float, section_m2: float, top_width_m: float = 0.0,
                  centre_m: float = 0.0) -> FloatArray:
-    """A roof-like (trapezoidal, or triangular for ``top_width_m = 0``) layer of section ``S``.
+    """A roof-like layer of section ``S``: trapezoidal, or triangular for ``top_width_m = 0``.
 
-    Parameters
-    ----------
-    x_m : array_like
-        Uniform cell centres (m).
-    base_width_m : float
-        Width at the base (m).
-    section_m2 : float
-        Cross-section ``S`` (m^2).
-    top_width_m : float
-        Width of the flat top (m), ``< base_width_m``.
-    centre_m : float
-        Centre (m).
-
-    Returns
-    -------
-    ndarray
-        Exact cell averages (m).
+    ``x_m`` uniform cell centres (m), ``base_width_m`` and ``top_width_m`` the widths at the base
+    and of the flat top (m), ``section_m2`` the section (m^2), ``centre_m`` its centre (m).
+    Returns exact cell averages (m).
     """
     if not 0.0 <= top_width_m < base_width_m:
         raise ValueError(f"top_width_m={top_width_m} must be in [0, base_width_m={base_width_m}) m")
