@@ -11,7 +11,7 @@ import pytest
 
 from campaign.errors import ReadError
 from postprocess.dumps import TruncatedFrameWarning, index_frames, iter_frames
-from tests import datafiles as df
+import datafiles as df
 
 ALL = pytest.mark.parametrize("name", sorted(df.DUMPS))
 TEXT = pytest.mark.parametrize("name", sorted(df.TEXT_DUMPS))

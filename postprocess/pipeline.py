@@ -1,0 +1,309 @@
+"""``postprocess DIR``: from a campaign's dumps to per-run spreading laws and a table of mu_eff.
+
+For every run whose state is ``done`` (``campaign.state``; with ``include_unfinished`` any run with
+dumps), in manifest order:
+
+1. frames in time order (:func:`postprocess.dumps.iter_frames`, columns ``type x z radius``),
+   grains of type 1 only;
+2. the packing fraction of the layer's core on the first frame (:func:`core_packing_fraction`),
+   used for every frame so that ``S(t) = V / (L_y phi)`` changes only if grains are lost; each
+   frame's own core value is reported beside it;
+3. per frame the second-moment width and flatness from the grains, h(x) in bins of
+   ``bin_width_d`` diameters, the parabola fit (width, H, residuals);
+4. the spreading law, mu_eff and the local mu(H) (:func:`postprocess.spreading.analyse_spreading`).
+
+Outputs, each written atomically: ``results/<run_id>/spreading.csv``, ``local_friction.csv``,
+``profiles.csv`` (``t_s, x_m, h_m``: the format ``postprocess profiles`` reads) and ``summary.json``
+(the run's row of ``results/runs.csv`` plus details and the dumps' fingerprint). A run whose dumps,
+run.json and options have the same fingerprint as last time is not read again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from campaign import atomic
+from campaign.errors import LayoutError, ReadError, SpecError
+from campaign.layout import CampaignLayout, RunPaths
+from campaign.state import DONE, read_state
+from postprocess.dumps import TruncatedFrameWarning, iter_frames
+from postprocess.fits import fit_parabola, shape_deviation, width_from_variance
+from postprocess.profiles import (BIN_WIDTH_DIAMETERS, core_packing_fraction, height_profile, section_from_grains,
+                                  volume_moments)
+from postprocess.spreading import SpreadingResult, analyse_spreading
+from postprocess.theory import gamma, inertial_number
+
+#: Bump when the analysis changes, so that every run is processed again.
+ANALYSIS_VERSION = 1
+GRAIN_TYPE = 1
+DUMP_COLUMNS = ["type", "x", "z", "radius"]
+RUN_COLUMNS = ["run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "w3_slope_m3_s",
+               "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason", "packing_fraction",
+               "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s", "residual_centre",
+               "residual_edge", "section_drift", "planned_section_m2"]
+SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step",
+                     "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
+
+Progress = Callable[[str], None]
+
+
+def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) -> str:
+    items = [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in files]
+    run_json = paths.run_json.stat()
+    payload = json.dumps({"dumps": items, "run_json": [run_json.st_size, run_json.st_mtime_ns],
+                          "options": options, "version": ANALYSIS_VERSION}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+@dataclass
+class FrameTable:
+    """Per-frame results of one run, and the profiles."""
+
+    rows: list[dict[str, float]] = field(default_factory=list)
+    profiles: list[pd.DataFrame] = field(default_factory=list)
+    packing_fraction: float = math.nan
+    packing_note: str = ""
+
+
+def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any],
+                   bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
+                   progress: Progress | None = None) -> FrameTable:
+    """Steps 1-3 for one run's dump files (see the module docstring)."""
+    slice_width = float(si["slice_width_m"])
+    diameter = float(si["grain_diameter_m"])
+    table = FrameTable()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedFrameWarning)
+        for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
+                                 time_origin_step=int(derived["shake_start_step"]), every=every):
+            grains = frame.data[frame.data["type"] == GRAIN_TYPE]
+            x, z, r = (grains[c].to_numpy() for c in ("x", "z", "radius"))
+            phi_here = core_packing_fraction(x, z, r, slice_width, diameter)
+            if not table.rows:
+                table.packing_fraction = phi_here
+                if not math.isfinite(phi_here):
+                    table.packing_fraction = float(si.get("packing_fraction", 0.6))
+                    table.packing_note = ("the layer is too thin for a core: the planned packing fraction "
+                                          f"{table.packing_fraction:g} is used")
+            _, variance, fourth = volume_moments(x, r)
+            profile = height_profile(x, r, slice_width, table.packing_fraction, bin_width_d * diameter)
+            fit = fit_parabola(profile.x_m, profile.h_m)
+            table.rows.append({
+                "t_s": frame.time_s, "step": frame.timestep, "width_m": width_from_variance(variance),
+                "width_fit_m": fit.width_m, "height_m": fit.height_m,
+                "section_m2": section_from_grains(r, slice_width, table.packing_fraction),
+                "residual_rms": fit.residual_rms, "residual_centre": fit.residual_centre,
+                "residual_edge": fit.residual_edge, "shape_deviation": shape_deviation(variance, fourth),
+                "packing_fraction": phi_here, "n_grains": int(x.size)})
+            table.profiles.append(pd.DataFrame({"t_s": frame.time_s, "x_m": profile.x_m, "h_m": profile.h_m}))
+            if progress is not None:
+                progress(f"frame {len(table.rows)} (step {frame.timestep})")
+    for warning in caught:
+        if progress is not None:
+            progress(f"warning: {warning.message}")
+    return table
+
+
+def _median(values: pd.Series) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.median()) if len(finite) else math.nan
+
+
+def analyse_run(table: FrameTable, si: dict[str, Any]) -> tuple[SpreadingResult, pd.DataFrame]:
+    """Step 4 on the per-frame results: the spreading law and the spreading.csv table."""
+    frames = pd.DataFrame(table.rows, columns=[c for c in SPREADING_COLUMNS if c != "in_fit"])
+    section = _median(frames["section_m2"]) if len(frames) else math.nan
+    result = analyse_spreading(frames["t_s"], frames["width_m"], frames["height_m"], frames["shape_deviation"],
+                               section, float(si["amplitude_m"]), float(si["frequency_hz"]),
+                               section_series_m2=frames["section_m2"])
+    start = result.transient_end_s
+    frames["in_fit"] = frames["t_s"] >= start if math.isfinite(start) else False
+    return result, frames
+
+
+def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: SpreadingResult,
+            frames: pd.DataFrame) -> dict[str, Any]:
+    """The run's row of runs.csv."""
+    a, f, d = float(si["amplitude_m"]), float(si["frequency_hz"]), float(si["grain_diameter_m"])
+    fitted = frames[frames["in_fit"]] if len(frames) else frames
+    return {"run_id": run_id, "amplitude_m": a, "frequency_hz": f,
+            "section_m2": _median(frames["section_m2"]) if len(frames) else math.nan,
+            "gamma": float(gamma(a, f)), "inertial_number": float(inertial_number(a, f, d)),
+            "w3_slope_m3_s": result.w3_slope_m3_s, "w3_slope_stderr": result.w3_slope_stderr,
+            "fit_r2": result.line.r2, "mu_eff": result.mu_eff, "mu_eff_stderr": result.mu_eff_stderr,
+            "flag": result.flag, "reason": result.reason, "packing_fraction": table.packing_fraction,
+            "grain_diameter_m": d, "n_frames": result.n_frames, "n_frames_fitted": result.n_frames_fitted,
+            "transient_end_s": result.transient_end_s,
+            "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
+            "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
+            "section_drift": result.section_drift, "planned_section_m2": float(si.get("section_m2", math.nan))}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (np.floating, np.integer)):
+        return _jsonable(value.item())
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def write_csv(path: Path, frame: pd.DataFrame) -> None:
+    """Write a table atomically (full precision)."""
+    atomic.write_text(path, frame.to_csv(index=False, float_format="%.10g"))
+
+
+def write_spreading_outputs(out: Path, frames: pd.DataFrame, result: SpreadingResult) -> None:
+    """spreading.csv and local_friction.csv of one run (or one measured series) into ``out``."""
+    write_csv(out / "spreading.csv", frames)
+    local = pd.DataFrame({"t_s": result.local.t_s, "height_m": result.local.height_m, "mu": result.local.mu,
+                          "slope_m3_s": result.local.slope_m3_s})
+    write_csv(out / "local_friction.csv", local)
+
+
+def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
+                force: bool = False, progress: Progress | None = None) -> tuple[dict[str, Any], bool]:
+    """Process one run (or reuse its results); return its row and whether it was read again."""
+    paths = layout.run(run_id)
+    out = layout.results_for(run_id)
+    files = paths.dump_files()
+    options = {"bin_width_d": bin_width_d, "every": every}
+    fingerprint = _fingerprint(paths, files, options)
+    summary_path = out / "summary.json"
+    if not force and summary_path.is_file():
+        try:
+            old = json.loads(summary_path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            old = {}
+        if old.get("fingerprint") == fingerprint:
+            return old["row"], False
+    run = paths.read_run_json()
+    si, derived = run["si"], run["derived"]
+    try:
+        table = measure_frames(files, si, derived, bin_width_d, every, progress)
+    except ReadError as exc:
+        row = {c: math.nan for c in RUN_COLUMNS}
+        row.update(run_id=run_id, amplitude_m=si["amplitude_m"], frequency_hz=si["frequency_hz"],
+                   flag="read_error", reason=str(exc))
+        atomic.write_json(summary_path, _jsonable({"row": row, "fingerprint": fingerprint}))
+        return row, True
+    result, frames = analyse_run(table, si)
+    row = run_row(run_id, si, table, result, frames)
+    write_spreading_outputs(out, frames, result)
+    profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
+        columns=["t_s", "x_m", "h_m"])
+    write_csv(out / "profiles.csv", profiles)
+    details = {"packing_note": table.packing_note, "block_length_frames": result.line.block_length,
+               "w3_slope_stderr_ols": result.line.slope_stderr_ols,
+               "w3_slope_stderr_bootstrap": result.line.slope_stderr_bootstrap, "w0_m": result.w0_m,
+               "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
+               "analysis_version": ANALYSIS_VERSION}
+    atomic.write_json(summary_path, _jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
+    return _jsonable(row), True
+
+
+@dataclass
+class CampaignResult:
+    """What :func:`process_campaign` did: rows of runs.csv, and which runs were read or skipped."""
+
+    table: pd.DataFrame
+    processed: list[str]
+    reused: list[str]
+    skipped: dict[str, str]
+
+
+def _plain_progress(message: str) -> None:
+    print(message, file=sys.stdout, flush=True)
+
+
+def process_campaign(directory: Path, *, include_unfinished: bool = False, force: bool = False,
+                     bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
+                     progress: Progress | None = _plain_progress) -> CampaignResult:
+    """Process every finished run of the campaign in ``directory`` and write results/runs.csv."""
+    layout = CampaignLayout(Path(directory))
+    if not layout.root.is_dir():
+        raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
+    run_ids = layout.run_ids()
+    rows: list[dict[str, Any]] = []
+    processed, reused, skipped = [], [], {}
+    for position, run_id in enumerate(run_ids, start=1):
+        paths = layout.run(run_id)
+        state = read_state(paths).state
+        has_dumps = bool(paths.dump_files())
+        if not has_dumps:
+            skipped[run_id] = f"no dumps ({state})"
+            continue
+        if state != DONE and not include_unfinished:
+            skipped[run_id] = f"state {state} (pass --include-unfinished to read it anyway)"
+            continue
+        label = f"[{position}/{len(run_ids)}] {run_id}"
+        frame_progress = None if progress is None else (lambda m, label=label: progress(f"{label}: {m}"))
+        row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
+                                 progress=frame_progress)
+        (processed if fresh else reused).append(run_id)
+        rows.append(row)
+        if progress is not None:
+            mu = row.get("mu_eff")
+            mu_text = (f" mu_eff = {mu:.3f} +/- {row.get('mu_eff_stderr'):.3f}"
+                       if isinstance(mu, float) and math.isfinite(mu) else "")
+            progress(f"{label}: {row['flag']}{mu_text}{'' if fresh else ' (unchanged, not read again)'}")
+    table = pd.DataFrame(rows, columns=RUN_COLUMNS)
+    write_csv(layout.results_table, table)
+    if progress is not None and skipped:
+        progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    return CampaignResult(table, processed, reused, skipped)
+
+
+def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,
+                     grain_diameter_m: float = 300e-6) -> dict[str, Any]:
+    """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
+    from postprocess.measured import analyse_measured, read_profiles_csv
+
+    for name, value, unit in (("amplitude", amplitude_m, "m"), ("frequency", frequency_hz, "Hz"),
+                              ("grain diameter", grain_diameter_m, "m")):
+        if not (math.isfinite(value) and value > 0):
+            raise SpecError(f"{name} = {value!r} {unit} is not allowed; it must be a positive number")
+    table = read_profiles_csv(csv_path)
+    measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
+    series, result = measured.series, measured.spreading
+    start = result.transient_end_s
+    frames = pd.DataFrame({
+        "t_s": series.t_s, "width_m": series.width_fit_m, "width_fit_m": series.width_fit_m,
+        "height_m": series.height_m, "section_m2": series.section_m2, "residual_rms": series.residual_rms,
+        "residual_centre": [f.residual_centre for f in series.fits],
+        "residual_edge": [f.residual_edge for f in series.fits], "shape_deviation": series.shape_deviation,
+        "in_fit": series.t_s >= start if math.isfinite(start) else np.zeros(series.t_s.size, bool)})
+    out = Path(out)
+    write_spreading_outputs(out, frames, result)
+    fitted = frames[frames["in_fit"]]
+    summary = {"source": str(csv_path), "amplitude_m": amplitude_m, "frequency_hz": frequency_hz,
+               "grain_diameter_m": grain_diameter_m, "section_m2": measured.section_m2,
+               "gamma": float(gamma(amplitude_m, frequency_hz)),
+               "inertial_number": float(inertial_number(amplitude_m, frequency_hz, grain_diameter_m)),
+               "w3_slope_m3_s": result.w3_slope_m3_s, "w3_slope_stderr": result.w3_slope_stderr,
+               "w3_slope_stderr_ols": result.line.slope_stderr_ols,
+               "w3_slope_stderr_bootstrap": result.line.slope_stderr_bootstrap,
+               "block_length_frames": result.line.block_length, "fit_r2": result.line.r2,
+               "mu_eff": result.mu_eff, "mu_eff_stderr": result.mu_eff_stderr, "flag": result.flag,
+               "reason": result.reason, "n_frames": result.n_frames, "n_frames_fitted": result.n_frames_fitted,
+               "transient_end_s": result.transient_end_s, "section_drift": result.section_drift,
+               "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
+               "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
+               "height_law": measured.height_law.as_dict(), "height_law_free": measured.height_law_free.as_dict(),
+               "analysis_version": ANALYSIS_VERSION}
+    summary = _jsonable(summary)
+    atomic.write_json(out / "summary.json", summary)
+    return summary

@@ -1,0 +1,60 @@
+"""Fits of one profile: the paper's polynomial, the second-moment width, the shape deviation."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from postprocess.fits import (PARABOLA_FLATNESS, fit_parabola, parabola_profile, profile_moments,
+                              second_moment_width, shape_deviation)
+
+X = np.linspace(-0.05, 0.05, 1001)
+
+
+def test_an_exact_parabola_is_fitted_exactly():
+    h = parabola_profile(X, 0.04, 90e-6, centre_m=0.003)
+    fit = fit_parabola(X, h)
+    assert fit.ok
+    assert fit.width_m == pytest.approx(0.04, rel=1e-9)
+    assert fit.height_m == pytest.approx(1.5 * 90e-6 / 0.04, rel=1e-9)
+    assert fit.centre_m == pytest.approx(0.003, abs=1e-12)
+    assert fit.section_m2 == pytest.approx(90e-6, rel=1e-9)
+    assert fit.residual_centre < 1e-9 and fit.residual_edge < 1e-9
+    c0, c1, c2 = fit.coefficients
+    assert c0 + c1 * 0.003 + c2 * 0.003**2 == pytest.approx(fit.height_m)
+
+
+def test_the_second_moment_width_of_the_parabola_is_its_width():
+    width, centre = second_moment_width(X, parabola_profile(X, 0.04, 90e-6, centre_m=-0.002))
+    assert width == pytest.approx(0.04, rel=2e-4)  # sampling only
+    assert centre == pytest.approx(-0.002, abs=1e-9)
+
+
+def test_noise_of_two_percent_gives_residuals_of_two_percent():
+    rng = np.random.default_rng(7)
+    h = parabola_profile(X, 0.04, 90e-6)
+    noisy = h + 0.02 * h.max() * rng.standard_normal(X.size)
+    fit = fit_parabola(X, noisy)
+    assert fit.width_m == pytest.approx(0.04, rel=0.01)
+    assert fit.height_m == pytest.approx(h.max(), rel=0.01)
+    assert fit.residual_centre == pytest.approx(0.02, rel=0.2)
+    assert fit.residual_rms == pytest.approx(0.02, rel=0.2)
+
+
+@pytest.mark.parametrize("shape, expected", [("parabola", 0.0), ("rectangle", 1.8 / PARABOLA_FLATNESS - 1),
+                                             ("roof", 2.4 / PARABOLA_FLATNESS - 1),
+                                             ("gaussian", 3.0 / PARABOLA_FLATNESS - 1)])
+def test_shape_deviation_tells_the_parabola_from_other_shapes(shape, expected):
+    x = np.linspace(-0.1, 0.1, 20001)
+    h = {"parabola": np.maximum(1 - (x / 0.02) ** 2, 0), "rectangle": (np.abs(x) < 0.02) * 1.0,
+         "roof": np.maximum(1 - np.abs(x) / 0.02, 0), "gaussian": np.exp(-x * x / (2 * 0.01**2))}[shape]
+    _, variance, fourth = profile_moments(x, h)
+    assert shape_deviation(variance, fourth) == pytest.approx(expected, abs=2e-3)
+
+
+def test_a_profile_without_a_hump_is_not_fitted():
+    assert not fit_parabola(X, np.zeros(X.size)).ok
+    valley = 1e-3 * (X / 0.05) ** 2
+    assert not fit_parabola(X, valley).ok
+    assert math.isnan(fit_parabola(X[:2], [1.0, 2.0]).width_m)
