@@ -23,6 +23,8 @@ from campaign.submit import read_submissions
 from conftest import break_with_unknown_command, plan_smoke
 
 pytestmark = pytest.mark.slurm
+#: the tests whose tasks run real smoke runs (the last one runs a stand-in for campaign)
+runs_liggghts = pytest.mark.liggghts
 LIVE = ("queued", "running")
 
 
@@ -63,6 +65,7 @@ def submit(layout: CampaignLayout, capsys, *args: str) -> str:
     return capsys.readouterr().out
 
 
+@runs_liggghts
 def test_smoke_array_ends_with_every_run_done(slurm_cluster, tmp_path, capsys):
     layout = plan_smoke(tmp_path, [0.3, 0.39, 0.5, 0.6])
     ids = layout.run_ids()
@@ -90,6 +93,7 @@ def test_smoke_array_ends_with_every_run_done(slurm_cluster, tmp_path, capsys):
     assert len(read_submissions(layout)) == 1
 
 
+@runs_liggghts
 def test_failed_run_is_reported_and_resubmitted_alone(slurm_cluster, tmp_path, capsys):
     layout = plan_smoke(tmp_path, [0.3, 0.39])
     good, broken = layout.run_ids()
@@ -117,6 +121,7 @@ def test_failed_run_is_reported_and_resubmitted_alone(slurm_cluster, tmp_path, c
     assert read_state(layout.run(broken)).attempt == 2 and read_state(layout.run(good)).attempt == 1
 
 
+@runs_liggghts
 def test_cancelled_task_shows_as_cancelled(slurm_cluster, tmp_path, capsys):
     layout = plan_smoke(tmp_path, [0.3], shake_s=1.0)  # about a minute: it is cancelled long before its end
     (run_id,) = layout.run_ids()
