@@ -56,7 +56,7 @@ def read_profiles_csv(path: Path) -> pd.DataFrame:
                             f"{row + 1}, which is not a finite number; fix or delete that row")
         table[column] = values.astype(float)
     if (table["t_s"] < 0).any():
-        raise ReadError(f"profiles file {path}: t_s = {table['t_s'].min()!r} s is negative; times are counted "
+        raise ReadError(f"profiles file {path}: t_s = {float(table['t_s'].min())!r} s is negative; times are counted "
                         f"from the start of shaking, >= 0 s")
     counts = table.groupby("t_s").size()
     if len(counts) == 0 or counts.min() < MIN_SAMPLES:
