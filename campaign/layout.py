@@ -8,6 +8,8 @@
       plan.json            provenance of the plan: spec hash, package and template versions
       calibration.json     measured throughput, written after runs finish (optional)
       scheduler.json       array job ids submitted for this campaign (optional)
+      prediction.csv       continuum-model W^3 slope and required shaking per run (campaign predict)
+      predictions/<run_id>.csv   continuum-model W(t), H(t) of each run
       cluster.toml         the cluster profile of this campaign (optional; campaign submit)
       jobs/submit-<n>.sh   the n-th job script campaign submit wrote (1, 2, ...)
       jobs/logs/<job>_<task>.out|.err   stdout and stderr of each scheduler task
@@ -39,6 +41,8 @@ MANIFEST = "manifest.csv"
 PLAN = "plan.json"
 CALIBRATION = "calibration.json"
 SCHEDULER = "scheduler.json"
+PREDICTION = "prediction.csv"
+PREDICTIONS = "predictions"
 CLUSTER_PROFILE = "cluster.toml"
 JOBS = "jobs"
 LOCK = ".campaign.lock"
@@ -142,6 +146,13 @@ class CampaignLayout:
     @property
     def lock(self) -> Path:
         return self.root / LOCK
+
+    @property
+    def prediction(self) -> Path:
+        return self.root / PREDICTION
+
+    def prediction_trace(self, run_id: str) -> Path:
+        return self.root / PREDICTIONS / f"{run_id}.csv"
 
     @property
     def scheduler_lock(self) -> Path:

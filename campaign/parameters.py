@@ -62,7 +62,7 @@ def _p(key: str, si_name: str, to_si: float, unit: str, kind: type, default: Any
 PARAMETERS: tuple[Parameter, ...] = (
     # --- vibration and layer (the paper's control parameters a, f, S) ---
     _p("amplitude_mm", "amplitude_m", 1e-3, "mm", float, 0.39,
-       "tray vibration amplitude a (tray motion a(1 - cos wt) along x)", low=0.0, high=5.0, low_open=True,
+       "tray vibration amplitude a (tray motion a(cos wt - 1) along x)", low=0.0, high=5.0, low_open=True,
        why_range="the paper reaches 1 mm; beyond 5 mm the slice model and timestep choice are untested"),
     _p("frequency_hz", "frequency_hz", 1.0, "Hz", float, 28.0,
        "tray vibration frequency f (the paper uses 15-30 Hz)", low=1.0, high=200.0),
@@ -133,7 +133,7 @@ BY_KEY: dict[str, Parameter] = {p.key: p for p in PARAMETERS}
 #: Scene scale per preset: explicit keys in the spec override these.
 PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {"box_width_mm": 8.0, "tray_length_mm": 30.0, "slice_width_d": 3.0, "size_bins": 3,
-              "settle_s": 0.08, "shake_s": 0.15},
+              "settle_s": 0.09, "shake_s": 0.15},
     "demo": {"box_width_mm": 16.0, "tray_length_mm": 60.0, "slice_width_d": 3.0, "size_bins": 4,
              "settle_s": 0.1, "shake_s": 0.5},
     "production": {},
@@ -143,7 +143,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 PRESET_GRIDS: dict[str, dict[str, list[Any]]] = {
     "smoke": {"amplitude_mm": [0.39], "frequency_hz": [28.0], "section_mm2": [10.0]},
     "demo": {"amplitude_mm": [0.3, 0.39, 0.5], "frequency_hz": [28.0], "section_mm2": [24.0]},
-    "production": {"amplitude_mm": [0.25, 0.3, 0.39, 0.5], "frequency_hz": [18.0, 24.0, 28.0],
+    "production": {"amplitude_mm": [0.3, 0.39, 0.5, 0.7], "frequency_hz": [24.0, 28.0],
                    "section_mm2": [90.0]},
 }
 

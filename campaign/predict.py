@@ -31,7 +31,7 @@ import numpy as np
 
 from campaign.atomic import write_text
 from campaign.errors import LayoutError, SpecError
-from campaign.layout import CampaignLayout
+from campaign.layout import PREDICTIONS, CampaignLayout
 from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, cell_centres,
                                    rectangle_profile, self_similar_time_s, spread)
 from postprocess.frictionlaws import ConstantFriction, FrictionLaw
@@ -46,8 +46,6 @@ DEFAULT_MU = 0.60
 #: The W^3 slope is fitted over at least this many vibration periods after the transient.
 MEASURING_WINDOW_PERIODS = 10
 # File names beside the manifest (campaign.layout does not know them yet).
-PREDICTION = "prediction.csv"
-PREDICTIONS = "predictions"
 PREDICTION_COLUMNS = ("run_id", "mu_assumed", "w3_slope_m3_s", "transient_s", "required_shake_s",
                       "planned_shake_s", "enough_shaking")
 TRACE_COLUMNS = ("t_s", "width_m", "height_m")
@@ -234,10 +232,10 @@ def predict_campaign(campaign_dir: Path, mu: float = DEFAULT_MU) -> list[RunPred
         predictions.append(predict_run(run_id, record.get("si", {}), mu))
     for p in predictions:
         rows = [[t, w, h] for t, w, h in zip(p.t_s, p.width_m, p.height_m)]
-        write_text(layout.root / PREDICTIONS / f"{p.run_id}.csv", _csv(TRACE_COLUMNS, rows))
+        write_text(layout.prediction_trace(p.run_id), _csv(TRACE_COLUMNS, rows))
     table = [[p.run_id, p.mu_assumed, p.w3_slope_m3_s, p.transient_s, p.required_shake_s, p.planned_shake_s,
               p.enough_shaking] for p in predictions]
-    write_text(layout.root / PREDICTION, _csv(PREDICTION_COLUMNS, table))
+    write_text(layout.prediction, _csv(PREDICTION_COLUMNS, table))
     return predictions
 
 
@@ -261,6 +259,7 @@ def print_prediction_summary(predictions: list[RunPrediction], campaign_dir: Pat
         if p.leaves_tray:
             print(f"campaign predict: warning: {p.run_id}: the layer is predicted to grow wider than the tray "
                   f"({p.tray_length_m * 1e3:g} mm) before the shaking ends", file=err)  # type: ignore[operator]
-    print(f"wrote {Path(campaign_dir) / PREDICTION} and {len(predictions)} files in "
-          f"{Path(campaign_dir) / PREDICTIONS}", file=out)
+    layout = CampaignLayout(campaign_dir)
+    print(f"wrote {layout.prediction} and {len(predictions)} files in {layout.prediction.parent / PREDICTIONS}",
+          file=out)
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from campaign.errors import SpecError
 from campaign.parameters import BY_KEY, PARAMETERS
+from campaign.predict import DEFAULT_MU, required_shake_time_s
 
 G = 9.81  # m/s^2
 #: Volume fraction of the loose random packing that `insert/pack` builds before settling.
@@ -159,6 +160,12 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> S
     if gamma <= si["tray_friction"]:
         warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= tray_friction = {si['tray_friction']:g}: the slider "
                         f"model predicts no spreading (beta = 0); the run will measure only mu >= Gamma")
+    else:
+        needed = required_shake_time_s(a, f, S, lx, mu=DEFAULT_MU)
+        if si["shake_s"] < needed:
+            warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
+                            f"(mu = {DEFAULT_MU:g}) needs to leave the box-release transient and fit the W^3 "
+                            f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
 
     t_r = rayleigh_time_s(d_min / 2.0, rho, si["youngs_modulus_pa"], si["poisson_ratio"])
     dt_max = si["timestep_rayleigh_fraction"] * t_r

@@ -90,3 +90,12 @@ def test_inconsistent_scenes_are_refused(overrides, message):
 
 def test_short_settling_warns():
     assert any("settle_s" in w for w in build_scene(run_params(settle_s=0.01)).warnings)
+
+
+def test_shaking_shorter_than_the_continuum_transient_warns():
+    from campaign.predict import required_shake_time_s
+    needed = required_shake_time_s(0.39e-3, 28, 90e-6, 40e-3)
+    assert 0.3 < needed < 1.0
+    short = build_scene(run_params(shake_s=0.5 * needed))
+    assert any("shorter than the" in w and "campaign predict" in w for w in short.warnings)
+    assert not any("shorter than the" in w for w in build_scene(run_params(shake_s=1.1 * needed)).warnings)
