@@ -248,10 +248,11 @@ class JsonReporter:
 class TqdmReporter:
     """One tqdm bar over the campaign's work (particle-steps), with counts, running steps and ETA."""
 
-    def __init__(self) -> None:
+    def __init__(self, stream: TextIO | None = None) -> None:
         from tqdm import tqdm
-        self._bar = tqdm(total=1000, desc="campaign", bar_format="{desc} |{bar}| {percentage:3.0f}% {postfix}",
-                         dynamic_ncols=True, leave=True)
+        self._bar = tqdm(total=1000, desc="campaign", bar_format="{desc} |{bar}| {percentage:3.0f}%{postfix}",
+                         file=stream or sys.stdout, dynamic_ncols=True, leave=True)
+        self._stream = stream or sys.stdout
 
     def _show(self, snapshot: CampaignSnapshot) -> None:
         self._bar.set_description_str(snapshot.counts(), refresh=False)
@@ -261,7 +262,7 @@ class TqdmReporter:
 
     def event(self, kind: str, run_id: str, message: str, snapshot: CampaignSnapshot) -> None:
         if kind in ("done", "failed"):
-            self._bar.write(f"{run_id} {kind}: {message}")
+            self._bar.write(f"{run_id} {kind}: {message}", file=self._stream)
         self._show(snapshot)
 
     def update(self, snapshot: CampaignSnapshot) -> None:
@@ -278,5 +279,5 @@ def make_reporter(*, json_lines: bool = False, stream: TextIO | None = None) -> 
     if json_lines:
         return JsonReporter(stream)
     if stream.isatty():
-        return TqdmReporter()
+        return TqdmReporter(stream)
     return PlainReporter(stream)

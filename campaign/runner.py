@@ -1,4 +1,4 @@
-"""Running planned runs with LIGGGHTS: one at a time (:func:`run_one`) or N at a time (:func:`run_campaign`).
+"""Running one planned run with LIGGGHTS (:func:`run_one`); N at a time is :mod:`campaign.backends.local`.
 
 :func:`run_one` is the whole life of one run, whoever calls it (a local worker thread, or a SLURM
 array task through ``campaign run DIR --task-index I``): claim the run under the campaign lock,
@@ -21,19 +21,23 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import psutil
-from filelock import FileLock
+from filelock import FileLock, Timeout
 
 from campaign import shell
 from campaign.calibrate import write_calibration
-from campaign.errors import LayoutError, SpecError
+from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
-from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunState, hostname, orphan_child_alive, other_host,
-                            own_identity, process_started, read_state, same_process_alive, stale_reason,
-                            utc_now, write_state)
+from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunState, hostname,
+                            orphan_child_alive, other_host, own_identity, process_started, read_state,
+                            same_process_alive, stale_reason, utc_now, write_state)
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
+#: seconds to wait for this runner's own stop request after LIGGGHTS died of a signal (both got it at once)
+SIGNAL_RACE_S = 0.5
+#: seconds a runner waits for the claim lock (held only while a run's state is read and written)
+CLAIM_WAIT_S = 120.0
 #: seconds a stopped run gets between SIGTERM and SIGKILL
 GRACE_S = 5.0
 #: a run may hold this fraction fewer grains than run.json plans (LIGGGHTS rounds each size class: ~0.5%)
@@ -67,12 +71,14 @@ class StopRequest:
 
 @contextmanager
 def stop_on_signals(stop: StopRequest) -> Iterator[StopRequest]:
-    """Within the block, SIGINT (Ctrl-C) and SIGTERM set ``stop`` instead of raising (main thread only)."""
+    """Within the block, SIGINT (Ctrl-C), SIGTERM (kill, scancel) and SIGHUP (terminal closed) set ``stop``
+    instead of ending the process, so the runs are stopped and recorded (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         yield stop
         return
-    signals = (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.getsignal(sig) for sig in signals}
+    wanted = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = {sig: signal.getsignal(sig) for sig in wanted}
+    signals = [sig for sig in wanted if previous[sig] is not signal.SIG_IGN]  # nohup stays nohup
 
     def handler(signum: int, _frame: Any) -> None:
         stop.set(f"interrupted by {signal.Signals(signum).name}")
@@ -82,8 +88,8 @@ def stop_on_signals(stop: StopRequest) -> Iterator[StopRequest]:
     try:
         yield stop
     finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
+        for sig in signals:
+            signal.signal(sig, previous[sig])
 
 
 @dataclass
@@ -102,8 +108,22 @@ class RunOutcome:
 @contextmanager
 def claim_lock(layout: CampaignLayout) -> Iterator[None]:
     """The campaign's claim lock (``layout.lock``), across processes and across this process's threads."""
-    with _THREAD_LOCK, FileLock(str(layout.lock), timeout=120):
-        yield
+    try:
+        with _THREAD_LOCK, FileLock(str(layout.lock), timeout=CLAIM_WAIT_S):
+            yield
+    except Timeout as exc:
+        raise RunError(f"{layout.lock} was held for over {CLAIM_WAIT_S:g} s, yet a claim takes milliseconds; if no "
+                       f"`campaign run` on {layout.root} is stuck, remove the lock file and run again") from exc
+
+
+def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False) -> str | None:
+    """Why a finished run is not to be run again, or None: done runs are kept unless ``rerun_done``, failed
+    ones unless ``retry_failed``; an interrupted run was not at fault and is always taken up again."""
+    if state.state == DONE and not rerun_done:
+        return "already done (delete its state.json to run it again)"
+    if state.state == FAILED and not (retry_failed or rerun_done or state.cause == "interrupted"):
+        return f"failed before ({state.reason}); pass --retry-failed to run it again"
+    return None
 
 
 def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
@@ -114,11 +134,9 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
     """
     with claim_lock(layout):
         found = read_state(paths)
-        note = ""
-        if found.state == DONE and not rerun_done:
-            return None, found, "already done (delete its state.json to run it again)"
-        if found.state == FAILED and not (retry_failed or rerun_done or found.cause == "interrupted"):
-            return None, found, f"failed before ({found.reason}); pass --retry-failed to run it again"
+        note = kept_finished(found, retry_failed=retry_failed, rerun_done=rerun_done) or ""
+        if note:
+            return None, found, note
         if found.state == RUNNING:
             if other_host(found):
                 return None, found, (f"marked running on host {found.host} (runner pid {found.runner_pid}), which "
@@ -358,6 +376,8 @@ def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains
     finally:
         if not exited.is_set():
             stop_process_group(proc)
+    if stopped_by is None and (stop.is_set() or proc.returncode < 0 and stop.wait(SIGNAL_RACE_S)):
+        stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     tail.poll()
     verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
                     timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)

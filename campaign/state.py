@@ -17,7 +17,7 @@ Schema (``schema`` 1; keys absent when they do not apply)::
     particle_steps_per_core_s               sum(steps x grains) / core_s, start-up included
     exit_code                               LIGGGHTS's exit code (negative: killed by that signal)
     cause, reason, error_line               failed only: a word (error, exit_code, grains_lost, timeout,
-                                            grains_short, interrupted, incomplete, runner_error), a sentence,
+                                            insertion_incomplete, interrupted, incomplete, runner_error), a sentence,
                                             the ERROR line
     grains_expected, grains_lost            run.json's derived.n_particles; grains lost after insertion (thermo)
     warnings                                LIGGGHTS warnings worth a look (fewer insertions, lost atoms)

@@ -5,6 +5,7 @@ parallel runs with failures, kill -9 and resume, two runners on one folder, 2 MP
 """
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -110,6 +111,19 @@ def test_snapshot_eta_and_json_lines(capsys):
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [line["event"] for line in lines] == ["done", "end"]
     assert lines[0]["running"] == {"r1": {"step": 500, "n_steps": 1000}} and lines[1]["eta_s"] == 30.0
+
+
+def test_terminal_bar_shows_counts_eta_and_running_steps():
+    from campaign.progress import CampaignSnapshot, TqdmReporter
+    stream = io.StringIO()
+    reporter = TqdmReporter(stream)
+    snap = CampaignSnapshot(total=4, done=1, failed=1, running={"r2": (500, 1000)}, work_total=400.0,
+                            work_remaining=100.0, work_computed=300.0, elapsed_s=90.0)
+    reporter.event("failed", "r1", "LIGGGHTS stopped", snap)
+    reporter.close(snap)
+    shown = stream.getvalue()
+    assert "r1 failed: LIGGGHTS stopped" in shown
+    assert "1/4 done, 1 failed, 1 running" in shown and "75%, ETA 0:30 r2 500/1000" in shown
 
 
 # --- claiming (no LIGGGHTS) ----------------------------------------------------------------------------------
@@ -354,6 +368,21 @@ def test_ctrl_c_stops_the_runs_and_marks_them_interrupted(smoke_campaign):
     resumed = next(iter(started))
     assert main(["run", str(layout.root), "--only", resumed]) == 0  # taken up again without --retry-failed
     assert read_state(layout.run(resumed)).attempt == 2
+
+
+@pytest.mark.liggghts
+def test_a_signal_to_the_whole_job_counts_as_interrupted(smoke_campaign):
+    """As scancel does: SIGTERM reaches the runner and LIGGGHTS at once, LIGGGHTS may die first."""
+    layout = smoke_campaign([0.39])
+    runner = start_runner(layout)
+    run_id = layout.run_ids()[0]
+    wait_until(lambda: read_state(layout.run(run_id)).child_pid is not None, "LIGGGHTS to start")
+    child = read_state(layout.run(run_id)).child_pid
+    os.killpg(child, signal.SIGTERM)
+    runner.send_signal(signal.SIGTERM)
+    assert runner.wait(timeout=60) == 1
+    state = read_state(layout.run(run_id))
+    assert (state.state, state.cause) == (FAILED, "interrupted") and "interrupted by SIGTERM" in state.reason
 
 
 @pytest.mark.liggghts

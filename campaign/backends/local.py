@@ -1,7 +1,7 @@
 """The local backend: runs on this machine, N at a time, each through :func:`campaign.runner.run_one`.
 
 Worker threads take runs from one queue, longest first (by ``est_core_seconds``, which shortens
-the campaign when runs differ in size); the main thread only watches: it turns SIGINT/SIGTERM into
+the campaign when runs differ in size); the main thread only watches: it turns SIGINT/SIGTERM/SIGHUP into
 a stop request, and shows progress. All state handling is in :func:`campaign.runner.run_one`, the
 same code a SLURM array task runs.
 """
@@ -20,8 +20,8 @@ from campaign.backends.base import SchedulerView, SubmitOptions
 from campaign.calibrate import write_calibration
 from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
-from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, run_one,
-                             select_run_ids, stop_on_signals)
+from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, kept_finished,
+                             run_one, select_run_ids, stop_on_signals)
 from campaign.state import DONE, FAILED, RunState, read_state
 
 
@@ -38,15 +38,6 @@ class CampaignResult:
     @property
     def skipped(self) -> list[RunOutcome]:
         return [o for o in self.outcomes if not o.ran]
-
-
-def _will_try(state: RunState, retry_failed: bool) -> bool:
-    """Whether a run may be this invocation's (a first look without the lock; run_one decides under it)."""
-    if state.state == DONE:
-        return False
-    if state.state == FAILED:
-        return retry_failed or state.cause == "interrupted"
-    return True
 
 
 def _number(row: dict[str, str], key: str) -> float:
@@ -139,7 +130,7 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
     run_ids = select_run_ids(layout, only)
     rows = {row["run_id"]: row for row in layout.read_manifest()}
     states = {run_id: read_state(layout.run(run_id)) for run_id in run_ids}
-    todo = [run_id for run_id in run_ids if _will_try(states[run_id], retry_failed)]
+    todo = [run_id for run_id in run_ids if kept_finished(states[run_id], retry_failed=retry_failed) is None]
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))
     work = {rid: _number(rows[rid], "n_particles") * _number(rows[rid], "n_steps") for rid in todo}
     n_steps = {rid: int(_number(rows[rid], "n_steps")) for rid in todo}
