@@ -188,3 +188,15 @@ def test_no_warning_on_complete_dumps():
         warnings.simplefilter("error")
         for pattern in df.DUMPS.values():
             list(iter_frames(pattern, ["x"]))
+
+
+@pytest.mark.parametrize("name", ["text-one-file", "text-one-file-gz", "text-per-frame", "vtu-per-frame-gz"])
+def test_random_access_to_one_indexed_frame(name):
+    from postprocess.readers import format_for
+
+    refs = index_frames(df.DUMPS[name])
+    third = refs[2]
+    frame = format_for(third.path).load().read_frame(third, ["id", "x"])
+    expected = frames(name, columns=("id", "x"))[2]
+    assert frame.timestep == expected.timestep == 10000
+    np.testing.assert_array_equal(frame.data.to_numpy(), expected.data.to_numpy())
