@@ -32,7 +32,7 @@ import jinja2
 from filelock import FileLock, Timeout
 
 from campaign import __version__, atomic
-from campaign.backends.base import Backend, SchedulerView, SubmitOptions
+from campaign.backends.base import Backend, SubmitOptions
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout
 from campaign.templates import templates_root
@@ -177,14 +177,45 @@ def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: 
     return [r for r in run_ids if states.get(r, "planned") in wanted]
 
 
-def campaign_states(layout: CampaignLayout, backend: Backend | None) -> dict[str, str]:
-    """Every planned run's state as ``campaign status`` shows it (its own record merged with the
-    scheduler's view by :func:`campaign.status.merge_views`), by run id, in manifest order."""
+def campaign_rows(layout: CampaignLayout, backend: Backend | None) -> dict[str, Any]:
+    """Every planned run as ``campaign status`` shows it (its own record merged with the scheduler's
+    view by :func:`campaign.status.merge_views`): run id -> ``RunStatus``, in manifest order."""
     from campaign.state import read_state
     from campaign.status import merge_views
     own = {r: read_state(layout.run(r)) for r in layout.run_ids()}
     views = backend.views(layout) if backend is not None else {}
-    return {r: row.state for r, row in merge_views(own, views).items()}
+    return merge_views(own, views)
+
+
+def campaign_states(layout: CampaignLayout, backend: Backend | None) -> dict[str, str]:
+    """:func:`campaign_rows` reduced to each run's state word."""
+    return {r: row.state for r, row in campaign_rows(layout, backend).items()}
+
+
+def settle_ended_tasks(layout: CampaignLayout, rows: Mapping[str, Any], run_ids: Iterable[str]) -> list[str]:
+    """Record ``failed`` (cause ``interrupted``) for runs whose state still says ``running`` although the
+    scheduler says their task ended (TIMEOUT, CANCELLED, NODE_FAIL: killed before the runner wrote its
+    end). Without this, a resubmitted task on another node would find the run "running on node-3" and
+    leave it alone. Done under the runners' claim lock; returns the run ids it settled."""
+    from dataclasses import replace
+
+    from campaign.runner import claim_lock
+    from campaign.state import FAILED, RUNNING, read_state, write_state
+    settled = []
+    stale = [r for r in run_ids if rows[r].own is not None and rows[r].own.state == RUNNING]
+    if not stale:
+        return settled
+    with claim_lock(layout):
+        for run_id in stale:
+            paths = layout.run(run_id)
+            found = read_state(paths)
+            if found.state != RUNNING or found.attempt != rows[run_id].own.attempt:
+                continue  # a runner moved on meanwhile
+            write_state(paths, replace(found, state=FAILED, cause="interrupted", finished_at=utc_now(),
+                                       reason=f"{rows[run_id].reason}; recorded by campaign submit, as its "
+                                              f"runner could not"))
+            settled.append(run_id)
+    return settled
 
 
 class ScriptBackend(Backend, Protocol):
@@ -243,11 +274,11 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
     if not dry_run and not backend.is_present():
         raise RunError(f"scheduler {name!r} is not available here (its commands are not on PATH); "
                        f"submit from a login node of the cluster, or try --dry-run to see the script")
-    # a dry run writes nothing, not even the lock file
-    lock = nullcontext() if dry_run else FileLock(str(layout.scheduler_lock)).acquire(timeout=60)
     try:
-        with lock:
-            states = campaign_states(layout, backend if backend.is_present() else None)
+        # a dry run writes nothing, not even the lock file
+        with nullcontext() if dry_run else FileLock(str(layout.scheduler_lock)).acquire(timeout=60):
+            rows = campaign_rows(layout, backend if backend.is_present() else None)
+            states = {r: row.state for r, row in rows.items()}
             run_ids = select_runs(list(states), states, only_failed)
             counts = dict(Counter(states.values()))
             if not run_ids:
@@ -255,6 +286,7 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
             if dry_run:
                 script = backend.render(layout, run_ids, options)
                 return SubmitResult("", run_ids, script, None, counts, True, name)
+            settle_ended_tasks(layout, rows, run_ids)
             job_id = backend.submit(layout, run_ids, options)
             latest = read_submissions(layout)[-1]
             path = layout.root / latest.script

@@ -139,6 +139,8 @@ class FakeSlurm:
         if argv[:3] == ["scontrol", "-o", "show"]:
             lines = [line for line in self.scontrol.splitlines() if f"ArrayJobId={argv[4]} " in line]
             return subprocess.CompletedProcess(argv, 0, "\n".join(lines) + "\n", "")
+        if argv[0] == "sbatch":
+            return subprocess.CompletedProcess(argv, 0, "42\n", "")
         raise AssertionError(f"unexpected command {argv}")
 
 
@@ -219,6 +221,28 @@ def test_submit_refuses_indices_above_max_array_size(tmp_path, fake_slurm):
                                        r"\(MaxArraySize = 3, so indices 0-2\); split the campaign"):
         backend.submit(layout, ["r0", "r3"], SubmitOptions())
     assert not any(call[0] == "sbatch" for call in fake.calls)
+
+
+def test_only_failed_settles_a_running_state_whose_task_timed_out(tmp_path, fake_slurm, monkeypatch):
+    """A task killed at its time limit (or with its node) leaves ``running`` on node-3; the resubmitted
+    task must not find it "running elsewhere", so submit records the end the runner could not."""
+    from campaign.state import read_state, write_state
+    from campaign.submit import read_submissions, submit_campaign
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    layout = campaign_with_submissions(tmp_path / "camp")
+    write_state(layout.run("r0"), RunState(run_id="r0", state="running", attempt=1, host="node-3", runner_pid=5))
+    for run_id in ("r2", "r3"):
+        write_state(layout.run(run_id), RunState(run_id=run_id, state="done", attempt=1))
+    fake = fake_slurm("20|0|TIMEOUT|TimeLimit\n30|1|PENDING|Priority\n")
+    result = submit_campaign(layout.root, only_failed=True)
+    assert result.job_id == "42" and result.run_ids == ["r0"]
+    assert result.counts == {"timeout": 1, "queued": 1, "done": 2}
+    state = read_state(layout.run("r0"))
+    assert (state.state, state.cause, state.attempt) == ("failed", "interrupted", 1)
+    assert "SLURM 20_0 TIMEOUT, reason TimeLimit" in state.reason and "recorded by campaign submit" in state.reason
+    assert read_submissions(layout)[-1].tasks == {0: "r0"}
+    assert any(call[0] == "sbatch" for call in fake.calls)
+    assert "--array=0\n" in (layout.root / "jobs" / "submit-3.sh").read_text()
 
 
 # --- merging with the runs' own states ------------------------------------------------------------------
