@@ -9,7 +9,8 @@ file per frame) to a temporary folder, then times, on the same frames:
 - the baseline: ``pandas.read_csv`` of every column of every frame (skipping the 9 header lines);
 - a pure-Python reader with the loop of LPP / Pizza.py's ``dump.py`` (``split``, ``float``, rows into numpy).
 
-Only ratios are printed as results (the machine is shared; absolute times vary run to run).
+Only ratios are printed as results, each the best of interleaved rounds (the machine is shared;
+absolute times vary run to run).
 Goals: iter_frames / read_csv <= 0.5, pure Python / iter_frames >= 10.
 """
 from __future__ import annotations
@@ -102,16 +103,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--atoms", type=int, default=50000)
     parser.add_argument("--frames", type=int, default=12)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--gzip", action="store_true", help="compress the frames")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         paths = write_frames(Path(tmp), args.atoms, args.frames, args.gzip)
         size_mb = sum(p.stat().st_size for p in paths) / 1e6
         assert abs(read_ours(paths) - read_full_pandas(paths)) < 1e-9 * args.atoms * args.frames
-        ours = best_of(args.repeats, read_ours, paths)
-        full = best_of(args.repeats, read_full_pandas, paths)
-        python = best_of(1, read_python, paths)
+        ours = full = python = float("inf")
+        for round_ in range(args.repeats):  # interleaved, so load from other work hits all readers alike
+            ours = min(ours, best_of(1, read_ours, paths))
+            full = min(full, best_of(1, read_full_pandas, paths))
+            if round_ < 2:
+                python = min(python, best_of(1, read_python, paths))
     kind = "gzip" if args.gzip else "plain"
     print(f"{args.frames} frames x {args.atoms} atoms, {kind}, {size_mb:.0f} MB; reading {' '.join(NEEDED)}")
     print(f"iter_frames / full pandas.read_csv = {ours / full:.2f}   (goal <= 0.5)")
