@@ -13,10 +13,13 @@ A frame is::
     ITEM: ATOMS id type x y z vx vy vz radius mass
     27 1 -0.000747339 0.000306903 ...
 
-The index is one pass over the (decompressed) bytes in large chunks: ``bytes.find`` locates each
-``ITEM: TIMESTEP``, only the few header lines are decoded, and ``bytes.count`` counts the atom
-lines so a frame cut short by a killed run is known before anyone parses it. Reading a frame is
-one ``read`` of its byte span and pandas' C parser with ``usecols`` on the asked columns only.
+Reading is one pass per file. A plain file is memory-mapped: ``find`` locates each
+``ITEM: TIMESTEP`` (the index of frames by byte offset), only the few header lines are decoded, and
+pandas' C parser reads the asked columns (``usecols``, fixed dtypes, no NA detection) straight from
+the file at the frame's offset. A ``.gz`` file is inflated once, in large chunks, and each frame is
+parsed as soon as the next header (or the end) closes it. A frame is complete when it has its
+``NUMBER OF ATOMS`` lines and ends with a newline; a frame cut short by a killed run is reported
+as such (``complete=False``) and never parsed into half a table.
 """
 from __future__ import annotations
 
