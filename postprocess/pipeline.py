@@ -9,7 +9,8 @@ dumps), in manifest order:
    used for every frame so that ``S(t) = V / (L_y phi)`` changes only if grains are lost; each
    frame's own core value is reported beside it;
 3. per frame the second-moment width and flatness from the grains, h(x) in bins of
-   ``bin_width_d`` diameters, the parabola fit (width, H, residuals);
+   ``bin_width_d`` diameters, the parabola fit (width, H, residuals) and its ``S = 2HW/3``, checked
+   against ``S(t)`` from the grains (``section_fit_ratio`` in runs.csv: median over the fitted frames);
 4. the spreading law, mu_eff and the local mu(H) (:func:`postprocess.spreading.analyse_spreading`).
 
 Outputs, each written atomically: ``results/<run_id>/spreading.csv``, ``local_friction.csv``,
@@ -44,14 +45,15 @@ from postprocess.spreading import SpreadingResult, analyse_spreading
 from postprocess.theory import gamma, inertial_number
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 1
+ANALYSIS_VERSION = 2
 GRAIN_TYPE = 1
 DUMP_COLUMNS = ["type", "x", "z", "radius"]
 RUN_COLUMNS = ["run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "w3_slope_m3_s",
                "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason", "packing_fraction",
                "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s", "residual_centre",
-               "residual_edge", "section_drift", "planned_section_m2"]
+               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2"]
 SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step",
+                     "section_fit_m2",
                      "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
 
 Progress = Callable[[str], None]
@@ -102,6 +104,7 @@ def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any
                 "t_s": frame.time_s, "step": frame.timestep, "width_m": width_from_variance(variance),
                 "width_fit_m": fit.width_m, "height_m": fit.height_m,
                 "section_m2": section_from_grains(r, slice_width, table.packing_fraction),
+                "section_fit_m2": fit.section_m2,
                 "residual_rms": fit.residual_rms, "residual_centre": fit.residual_centre,
                 "residual_edge": fit.residual_edge, "shape_deviation": shape_deviation(variance, fourth),
                 "packing_fraction": phi_here, "n_grains": int(x.size)})
@@ -146,7 +149,9 @@ def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: Spreadin
             "transient_end_s": result.transient_end_s,
             "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
             "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
-            "section_drift": result.section_drift, "planned_section_m2": float(si.get("section_m2", math.nan))}
+            "section_drift": result.section_drift,
+            "section_fit_ratio": _median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
+            "planned_section_m2": float(si.get("section_m2", math.nan))}
 
 
 def _jsonable(value: Any) -> Any:

@@ -162,6 +162,7 @@ def test_a_real_run_end_to_end(finished_run, tmp_path, capsys):
     assert row["fit_r2"] > 0.95
     assert 0.5 < row["packing_fraction"] < 0.66
     assert row["section_m2"] == pytest.approx(10e-6, rel=0.15)  # the planned 10 mm^2
+    assert row["section_fit_ratio"] == pytest.approx(1.0, abs=0.1)  # S = 2HW/3 of the fit against the grains
     result = layout.results_for(row["run_id"])
     spreading = pd.read_csv(result / "spreading.csv")
     assert list(spreading.columns[:6]) == SPREADING_COLUMNS
