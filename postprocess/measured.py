@@ -61,8 +61,9 @@ def read_profiles_csv(path: Path) -> pd.DataFrame:
     counts = table.groupby("t_s").size()
     if len(counts) == 0 or counts.min() < MIN_SAMPLES:
         few = float(counts.idxmin()) if len(counts) else math.nan
-        raise ReadError(f"profiles file {path}: the profile at t_s = {few} s has {int(counts.min()) if len(counts) else 0} "
-                        f"samples; each profile needs at least {MIN_SAMPLES} x_m values")
+        samples = int(counts.min()) if len(counts) else 0
+        raise ReadError(f"profiles file {path}: the profile at t_s = {few} s has {samples} samples; "
+                        f"each profile needs at least {MIN_SAMPLES} x_m values")
     return table.sort_values(["t_s", "x_m"], kind="stable").reset_index(drop=True)
 
 

@@ -120,7 +120,8 @@ def _parse_header(text: str, path: Path, offset: int) -> dict:
                 i += 1
     except (IndexError, ValueError) as exc:
         raise ReadError(f"dump {path}: the frame header at byte {offset} cannot be read ({exc}); "
-                        f"expected ITEM: TIMESTEP / NUMBER OF ATOMS / BOX BOUNDS / ATOMS lines of `dump custom`") from None
+                        f"expected ITEM: TIMESTEP / NUMBER OF ATOMS / BOX BOUNDS / ATOMS lines of `dump custom`"
+                        ) from None
     for key in ("timestep", "n_atoms", "columns"):
         if key not in fields:
             raise ReadError(f"dump {path}: the frame header at byte {offset} has no {key} item; "
