@@ -50,9 +50,13 @@ test: deps
 demo: deps
 	$(BIN)/campaign init --preset demo --out $(DEMO_DIR).toml --force
 	$(BIN)/campaign plan $(DEMO_DIR).toml --out $(DEMO_DIR)
+	$(BIN)/campaign predict $(DEMO_DIR)
 	$(BIN)/campaign run $(DEMO_DIR)
 	$(BIN)/postprocess $(DEMO_DIR)
-	@echo "report: $(abspath $(DEMO_DIR))/results"
+	@echo
+	@echo "demo campaign: $(abspath $(DEMO_DIR))"
+	@echo "report: $(abspath $(DEMO_DIR))/results/runs.csv (mu_eff per run, with error bar and flag;"
+	@echo "        per-run W(t), H(t) and local mu(H) in $(abspath $(DEMO_DIR))/results/<run_id>/)"
 
 clean:
 	rm -rf $(VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info

@@ -135,7 +135,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {"box_width_mm": 8.0, "tray_length_mm": 30.0, "slice_width_d": 3.0, "size_bins": 3,
               "settle_s": 0.09, "shake_s": 0.15},
     "demo": {"box_width_mm": 16.0, "tray_length_mm": 60.0, "slice_width_d": 3.0, "size_bins": 4,
-             "settle_s": 0.1, "shake_s": 0.5},
+             "settle_s": 0.1, "shake_s": 0.6, "frames_per_period": 4},
     "production": {},
 }
 

@@ -46,3 +46,14 @@ def test_installed_copy_plans_a_campaign(installed, tmp_path):
     decks = list((tmp_path / "c" / "runs").glob("*/in.liggghts"))
     assert len(decks) == 1 and "viblin" in decks[0].read_text()
     assert len(list((tmp_path / "c" / "runs").glob("*/plate.stl"))) == 1
+
+
+def test_wheel_ships_every_package_of_the_source_tree(installed, tmp_path):
+    packages = sorted(".".join(p.parent.relative_to(ROOT).parts) for p in ROOT.glob("*/**/__init__.py")
+                      if p.parent.parts[len(ROOT.parts)] in ("campaign", "postprocess"))
+    assert "postprocess.readers" in packages
+    code = "import importlib, sys; [importlib.import_module(m) for m in sys.argv[1:]]; print('ok')"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": str(installed)}
+    done = subprocess.run([sys.executable, "-c", code, *packages], cwd=tmp_path, env=env, capture_output=True,
+                          text=True)
+    assert done.returncode == 0, done.stderr
