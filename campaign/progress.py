@@ -3,7 +3,8 @@
 :class:`ThermoTail` reads ``screen.txt`` incrementally (only the bytes added since the last call),
 so following a run costs a few small reads per second however long the file grows. It picks up
 the thermo columns (``Step Atoms KinEng``), the ``Loop time ... for N steps with M atoms`` lines
-that close each ``run`` command, and the first LIGGGHTS ``ERROR`` line, the grains inserted so far and warnings that change the grain count.
+that close each ``run`` command, the grains inserted so far, the first LIGGGHTS ``ERROR`` line,
+and the warnings that change the grain count.
 
 Three reporters show a campaign: a tqdm bar on a terminal, plain lines when stdout is not a
 terminal, JSON lines (``--json-progress``) for machines. All take the same
@@ -117,7 +118,7 @@ class ThermoTail:
                 self.loop_particle_steps += int(steps) * int(atoms)
                 self.peak_atoms = max(self.peak_atoms, int(atoms))
             return
-        if tokens[:4] == ["-", "a", "total", "of"] and tokens[4].isdigit():  # " - a total of N particle templates"
+        if tokens[:4] == ["-", "a", "total", "of"] and len(tokens) > 4 and tokens[4].isdigit():  # N inserted
             self.inserted = int(tokens[4])
             self.peak_atoms = max(self.peak_atoms, self.inserted)
             return
@@ -177,6 +178,10 @@ def format_seconds(seconds: float | None) -> str:
     return f"{hours}:{rest // 60:02d}:{rest % 60:02d}" if hours else f"{rest // 60}:{rest % 60:02d}"
 
 
+def finished_words(snapshot: CampaignSnapshot) -> str:
+    return f"finished: {snapshot.counts()}, {snapshot.skipped} skipped, {format_seconds(snapshot.elapsed_s)} wall"
+
+
 class Reporter(Protocol):
     """What the campaign loop tells: an event per run start/end, a snapshot now and then, the end."""
 
@@ -209,8 +214,7 @@ class PlainReporter:
                        f"ETA {format_seconds(snapshot.eta_s)}; {snapshot.running_words()}")
 
     def close(self, snapshot: CampaignSnapshot) -> None:
-        self._line(f"finished: {snapshot.counts()}, {snapshot.skipped} skipped, "
-                   f"{format_seconds(snapshot.elapsed_s)} wall")
+        self._line(finished_words(snapshot))
 
 
 class JsonReporter:
@@ -271,6 +275,7 @@ class TqdmReporter:
     def close(self, snapshot: CampaignSnapshot) -> None:
         self._show(snapshot)
         self._bar.close()
+        print(finished_words(snapshot), file=self._stream, flush=True)
 
 
 def make_reporter(*, json_lines: bool = False, stream: TextIO | None = None) -> Reporter:

@@ -34,7 +34,8 @@ from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunSt
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
-#: seconds to wait for this runner's own stop request after LIGGGHTS died of a signal (both got it at once)
+#: seconds to wait for this runner's own stop request after LIGGGHTS died without an ERROR line (a signal for
+#: the whole job reaches both at once)
 SIGNAL_RACE_S = 0.5
 #: seconds a runner waits for the claim lock (held only while a run's state is read and written)
 CLAIM_WAIT_S = 120.0
@@ -376,9 +377,9 @@ def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains
     finally:
         if not exited.is_set():
             stop_process_group(proc)
-    if stopped_by is None and (stop.is_set() or proc.returncode < 0 and stop.wait(SIGNAL_RACE_S)):
-        stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     tail.poll()
+    if stopped_by is None and proc.returncode != 0 and not tail.error_line and stop.wait(SIGNAL_RACE_S):
+        stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
                     timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)
     verdict.exit_code = proc.returncode

@@ -1,9 +1,11 @@
 """``campaign status``: the state of every run, from the runs' own state files and the scheduler's view.
 
 The seam for schedulers is :func:`merge_views`: a run's own ``state.json`` is the record when it
-says done or failed; otherwise what a scheduler says of a queued, running, cancelled, timed-out or
-failed task shows through. :func:`scheduler_views` asks each backend named in ``scheduler.json``
-(key ``backend``, a name, or ``backends``, a list) for its ``views(layout)``.
+says done, and when it says failed unless the scheduler has the run queued again or says the task
+was cancelled or timed out (see :data:`SHOWN_OVER_FAILED`); otherwise what a scheduler says of a
+queued, running, cancelled, timed-out or failed task shows through. :func:`scheduler_views` asks
+each backend named in ``scheduler.json`` (``campaign.submit``'s record: the ``backend`` of each of
+its ``submissions``) for its ``views(layout)``.
 """
 from __future__ import annotations
 

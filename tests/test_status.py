@@ -19,6 +19,8 @@ def own(state: str, **fields) -> RunState:
 @pytest.mark.parametrize("own_state, own_fields, view, shown, source", [
     ("done", {}, "failed", "done", "state.json"),          # the run's own end wins
     ("failed", {"reason": "bad deck"}, "running", "failed", "state.json"),
+    ("failed", {"reason": "bad deck"}, "queued", "queued", "scheduler"),   # resubmitted
+    ("failed", {"reason": "killed by signal 15"}, "cancelled", "cancelled", "scheduler"),  # scancel ended it
     ("planned", {}, "queued", "queued", "scheduler"),     # nothing of its own yet: the scheduler shows through
     ("planned", {}, "running", "running", "scheduler"),
     ("planned", {}, "cancelled", "cancelled", "scheduler"),
