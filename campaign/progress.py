@@ -60,6 +60,9 @@ class ThermoTail:
         self.loop_atoms: int | None = None
         self.error_line: str | None = None
         self.warnings: list[str] = []
+        #: LIGGGHTS caught SIGINT/SIGTERM: it then writes restart_forced_liggghts_<step>.data, ends the run
+        #: early, still prints "Loop time ... for <planned> steps", and exits with code 0
+        self.signal_caught = False
 
     @classmethod
     def last_bytes(cls, path: Path, nbytes: int = 65536) -> "ThermoTail":
@@ -121,6 +124,9 @@ class ThermoTail:
         if tokens[:4] == ["-", "a", "total", "of"] and len(tokens) > 4 and tokens[4].isdigit():  # N inserted
             self.inserted = int(tokens[4])
             self.peak_atoms = max(self.peak_atoms, self.inserted)
+            return
+        if tokens[0] == "SIGINT/SIGTERM" and "caught" in tokens:
+            self.signal_caught = True
             return
         if tokens[0].startswith("ERROR") and self.error_line is None:
             self.error_line = clean_error_line(line)

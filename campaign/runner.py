@@ -37,6 +37,8 @@ POLL_S = 1.0
 #: seconds to wait for this runner's own stop request after LIGGGHTS died without an ERROR line (a signal for
 #: the whole job reaches both at once)
 SIGNAL_RACE_S = 0.5
+#: what LIGGGHTS writes in its working folder when SIGINT/SIGTERM stops it
+FORCED_RESTARTS = "restart_forced_liggghts_*.data"
 #: seconds a runner waits for the claim lock (held only while a run's state is read and written)
 CLAIM_WAIT_S = 120.0
 #: seconds a stopped run gets between SIGTERM and SIGKILL
@@ -156,9 +158,10 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
 
 
 def _clear_outputs(paths: RunPaths) -> None:
-    """Remove what an earlier attempt of this run wrote (screen, log, dumps, the temporary file of an atomic
-    write its runner was killed in); nothing outside the run's folder."""
-    for path in (paths.screen, paths.log, *paths.root.glob(".*.tmp")):
+    """Remove what an earlier attempt of this run wrote (screen, log, dumps, the restart LIGGGHTS writes when
+    it is stopped, the temporary file of an atomic write its runner was killed in); nothing outside the run's
+    folder."""
+    for path in (paths.screen, paths.log, *paths.root.glob(".*.tmp"), *paths.root.glob(FORCED_RESTARTS)):
         path.unlink(missing_ok=True)
     if paths.dumps.is_dir():
         shutil.rmtree(paths.dumps)
@@ -279,6 +282,9 @@ def judge(*, exit_code: int, tail: ThermoTail, n_steps: int | None, grains_expec
         if lost_words:
             words += f"; {lost_words}"
         return Verdict(FAILED, "grains_lost" if lost_cause == "grains_lost" else "error", words, lost)
+    if tail.signal_caught:
+        return Verdict(FAILED, "interrupted", f"LIGGGHTS caught a SIGINT/SIGTERM that did not come from this "
+                                              f"runner and quit {where}", lost)
     if exit_code < 0:
         return Verdict(FAILED, "exit_code", f"LIGGGHTS was killed by signal {-exit_code} {where}", lost)
     if exit_code != 0:
@@ -286,9 +292,10 @@ def judge(*, exit_code: int, tail: ThermoTail, n_steps: int | None, grains_expec
                                             f"line; read screen.txt", lost)
     if lost_cause:
         return Verdict(FAILED, lost_cause, lost_words, lost)
-    if n_steps is not None and tail.loop_steps < n_steps:
-        return Verdict(FAILED, "incomplete", f"LIGGGHTS ended after {tail.loop_steps} of {n_steps} steps "
-                                             f"without an error; read screen.txt", lost)
+    reached = tail.step if tail.step is not None else tail.loop_steps
+    if n_steps is not None and (reached < n_steps or tail.loop_steps < n_steps):
+        return Verdict(FAILED, "incomplete", f"LIGGGHTS ended at step {reached} of {n_steps} without an error; "
+                                             f"read screen.txt", lost)
     return Verdict(DONE, grains_lost=lost)
 
 
@@ -378,7 +385,8 @@ def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains
         if not exited.is_set():
             stop_process_group(proc)
     tail.poll()
-    if stopped_by is None and proc.returncode != 0 and not tail.error_line and stop.wait(SIGNAL_RACE_S):
+    ended_early = proc.returncode != 0 or tail.signal_caught
+    if stopped_by is None and ended_early and not tail.error_line and stop.wait(SIGNAL_RACE_S):
         stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
                     timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)
@@ -393,7 +401,7 @@ def _finish(paths: RunPaths, mine: RunState, verdict: Verdict, tail: ThermoTail,
     final = replace(mine, extra=dict(mine.extra), state=verdict.state, cause=verdict.cause,
                     reason=verdict.reason, exit_code=verdict.exit_code, finished_at=utc_now(),
                     wall_s=round(wall_s, 3), core_s=core_s,
-                    steps=tail.loop_steps if tail.loop_steps else tail.step, grains_end=tail.grains_end,
+                    steps=tail.step if tail.step is not None else tail.loop_steps, grains_end=tail.grains_end,
                     error_line=tail.error_line, grains_lost=verdict.grains_lost or None,
                     warnings=list(tail.warnings) or None,
                     grains_expected=grains_expected)

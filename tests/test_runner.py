@@ -74,17 +74,26 @@ def judged(screen_text: str, tmp_path: Path, *, exit_code: int = 0, **kwargs):
                  grains_expected=kwargs.pop("grains_expected", 372), **kwargs)
 
 
+def ended(step: int, atoms: int = 372) -> str:
+    """The last thermo line of a run command and its Loop time line (which names the planned steps)."""
+    return f"{step:8d}      {atoms}  1e-9 \n" + LOOP.format(steps=1000, atoms=atoms)
+
+
+CAUGHT = "SIGINT/SIGTERM caught - Writing restart on next occasion and quitting after that.\n"
+
+
 @pytest.mark.parametrize("text, kwargs, state, cause, words", [
-    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {}, DONE, None, None),
-    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=371), {"grains_expected": 372}, FAILED, "grains_lost",
-     "lost 1 of 372 grains"),
+    (SCREEN_HEAD + ended(1000), {}, DONE, None, None),
+    (SCREEN_HEAD + ended(1000, atoms=371), {"grains_expected": 372}, FAILED, "grains_lost", "lost 1 of 372 grains"),
     (SCREEN_HEAD + "WARNING: Particle insertion: Less insertions than requested (./src/fix_insert.cpp:814)\n"
-     + LOOP.format(steps=1000, atoms=372), {"grains_expected": 380}, FAILED, "insertion_incomplete",
-     "placed 372 of the 380 planned grains"),
-    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {"grains_expected": 400}, FAILED, "insertion_incomplete",
+     + ended(1000), {"grains_expected": 380}, FAILED, "insertion_incomplete", "placed 372 of the 380 planned"),
+    (SCREEN_HEAD + ended(1000), {"grains_expected": 400}, FAILED, "insertion_incomplete",
      "28 fewer than the 400 planned"),
-    (SCREEN_HEAD + LOOP.format(steps=1000, atoms=372), {"grains_expected": 374}, DONE, None, None),
-    (SCREEN_HEAD + LOOP.format(steps=500, atoms=372), {}, FAILED, "incomplete", "after 500 of 1000 steps"),
+    (SCREEN_HEAD + ended(1000), {"grains_expected": 374}, DONE, None, None),
+    (SCREEN_HEAD + ended(1000), {"n_steps": 2000}, FAILED, "incomplete", "at step 1000 of 2000"),
+    # LIGGGHTS stopped by a signal: exit code 0, and the Loop line still names the planned 1000 steps
+    (SCREEN_HEAD + CAUGHT + ended(612), {}, FAILED, "interrupted", "did not come from this runner and quit at "
+                                                                    "step 612 of 1000"),
     ("ERROR: Unknown command: bogus 1 (./src/input.cpp:259)\n", {"exit_code": 1}, FAILED, "error",
      "exit code 1) before its first time step: ERROR: Unknown command: bogus 1"),
     (SCREEN_HEAD, {"exit_code": -9}, FAILED, "exit_code", "killed by signal 9 at step 200 of 1000"),
@@ -366,8 +375,10 @@ def test_ctrl_c_stops_the_runs_and_marks_them_interrupted(smoke_campaign):
     assert after[never_started].state == "planned"
     assert no_temporary_files(layout)
     resumed = next(iter(started))
+    assert list(layout.run(resumed).root.glob("restart_forced_liggghts_*.data"))  # LIGGGHTS quit on SIGTERM
     assert main(["run", str(layout.root), "--only", resumed]) == 0  # taken up again without --retry-failed
     assert read_state(layout.run(resumed)).attempt == 2
+    assert not list(layout.run(resumed).root.glob("restart_forced_liggghts_*.data"))
 
 
 @pytest.mark.liggghts
