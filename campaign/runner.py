@@ -421,6 +421,13 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+def _int_env(name: str) -> int:
+    try:
+        return int(os.environ.get(name, "0"))
+    except ValueError:
+        return 0
+
+
 def default_jobs(ranks: int) -> int:
     """Runs at a time when not told: the cores divided by the ranks of each run, at least one."""
     return max(1, available_cores() // max(1, ranks))
@@ -428,9 +435,10 @@ def default_jobs(ranks: int) -> int:
 
 def check_run_options(*, jobs: int | None, ranks: int, timeout_s: float | None) -> None:
     """Raise :class:`SpecError` for values of --jobs, --ranks, --timeout that cannot work."""
-    cores = available_cores()
-    if ranks < 1:
-        raise SpecError(f"--ranks {ranks}: MPI ranks per run must be 1 or more (this machine has {cores} cores)")
+    cores = max(available_cores(), _int_env("SLURM_NTASKS"))  # in a job, mpirun takes its slots from SLURM
+    if not 1 <= ranks <= cores:
+        raise SpecError(f"--ranks {ranks}: MPI ranks per run must be 1 to {cores}, the cores this process may use "
+                        f"(mpirun does not oversubscribe); give fewer ranks")
     if jobs is not None and jobs < 1:
         raise SpecError(f"--jobs {jobs}: runs at a time must be 1 or more (default: cores / ranks = "
                         f"{default_jobs(ranks)}); leave it out for the default")

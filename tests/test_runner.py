@@ -195,7 +195,8 @@ def test_claim_names_a_run_held_on_another_host(tmp_path):
 
 @pytest.mark.parametrize("argv, words", [
     (["--jobs", "0"], r"--jobs 0: runs at a time must be 1 or more"),
-    (["--ranks", "0"], r"--ranks 0: MPI ranks per run must be 1 or more"),
+    (["--ranks", "0"], r"--ranks 0: MPI ranks per run must be 1 to \d+, the cores"),
+    (["--ranks", "999"], r"--ranks 999: MPI ranks per run must be 1 to \d+, the cores .*give fewer ranks"),
     (["--timeout", "-1"], r"--timeout -1.0: the time limit per run must be above 0 s"),
     (["--task-index", "5"], r"--task-index 5: the manifest of .* has rows 0 to 1"),
     (["--only", "r9"], r"--only r9: not a run of .* \(its 2 runs: r0, r1\)"),
