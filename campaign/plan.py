@@ -17,12 +17,14 @@ from typing import Any, TextIO
 
 from campaign import __version__
 from campaign.atomic import write_if_changed, write_json
+from campaign.calibrate import measured_throughput
 from campaign.layout import CampaignLayout
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, to_si
 from campaign.shell import liggghts_version
 from campaign.spec import Spec, load_spec, run_parameter_hash
+from campaign.state import read_state
 
 CORE_COLUMNS = ("run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "n_particles",
                 "timestep_s", "n_steps", "est_core_seconds")
@@ -76,23 +78,6 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
 
 
-def _read_state(layout: CampaignLayout, run_id: str) -> str:
-    path = layout.run(run_id).state
-    try:
-        return str(json.loads(path.read_text(encoding="utf-8")).get("state", "planned"))
-    except (FileNotFoundError, json.JSONDecodeError):
-        return "planned"
-
-
-def _throughput(layout: CampaignLayout) -> float | None:
-    """Measured particle-steps per core-second from finished runs, if the campaign has been calibrated."""
-    try:
-        value = json.loads(layout.calibration.read_text(encoding="utf-8"))["particle_steps_per_core_s"]
-    except (FileNotFoundError, KeyError, json.JSONDecodeError, TypeError):
-        return None
-    return float(value) if isinstance(value, (int, float)) and value > 0 else None
-
-
 def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None) -> list[PlannedRun]:
     """Validate and render every run in memory (raises :class:`SpecError` before anything is written)."""
     runs: list[PlannedRun] = []
@@ -136,7 +121,7 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     spec = load_spec(spec_path)
     layout = CampaignLayout(out_dir)
     runs = build_runs(spec, spec_sha=spec.sha256(), ligg_version=liggghts_version(),
-                      throughput=_throughput(layout))
+                      throughput=measured_throughput(layout))
     summary = PlanSummary(out_dir=Path(out_dir), runs=runs)
     old_ids = set(layout.run_ids()) if layout.manifest.is_file() else set()
     for run in runs:
@@ -146,7 +131,7 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     for run in runs:
         paths = layout.run(run.run_id)
         existed = paths.run_json.is_file()
-        if existed and _read_state(layout, run.run_id) in FINISHED_STATES:
+        if existed and read_state(paths).state in FINISHED_STATES:
             if paths.deck.read_text(encoding="utf-8") != run.deck:
                 summary.kept_finished.append(run.run_id)
             else:

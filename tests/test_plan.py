@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import csv
-import json
 import os
 
 import pytest
 
 from campaign.cli import main
 from campaign.layout import CampaignLayout
+from campaign.state import RunState, write_state
 from specs import PAPER_GRID, write_spec
 
 
@@ -62,7 +62,8 @@ def test_changed_spec_keeps_unchanged_runs_adds_new_and_reports_removed(tmp_path
     old_ids = layout.run_ids()
     kept = layout.run(old_ids[1])
     (kept.dumps / "dump.1.txt").write_text("a finished run's result\n")
-    kept.state.write_text(json.dumps({"state": "done"}))
+    write_state(kept, RunState(run_id=kept.run_id, state="done", steps=1000, wall_s=1.0, core_s=1.0,
+                               particle_steps_per_core_s=4e6))
     kept_bytes = kept.run_json.read_bytes()
     spec = write_spec(tmp_path, {"amplitude_mm": [0.39, 0.5], "frequency_hz": [28], "section_mm2": [90]},
                       preset="smoke")
@@ -76,6 +77,10 @@ def test_changed_spec_keeps_unchanged_runs_adds_new_and_reports_removed(tmp_path
     assert layout.run(old_ids[0]).deck.is_file(), "a run no longer planned is kept, not deleted"
     assert "no longer in the grid" in err and old_ids[0] in err
     assert layout.stale_run_ids() == [old_ids[0]]
+    # the done run measured 4e6 particle-steps per core-second: the new run's estimate uses it
+    new_row = next(r for r in layout.read_manifest() if r["run_id"] not in old_ids)
+    assert float(new_row["est_core_seconds"]) == pytest.approx(
+        int(new_row["n_particles"]) * int(new_row["n_steps"]) / 4e6 + 0.4, rel=1e-9)
 
 
 def test_run_ids_are_stable_and_follow_every_parameter(tmp_path):
