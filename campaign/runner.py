@@ -36,7 +36,7 @@ from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunSt
 POLL_S = 1.0
 #: seconds to wait for this runner's own stop request after LIGGGHTS died without an ERROR line (a signal for
 #: the whole job reaches both at once)
-SIGNAL_RACE_S = 0.5
+SIGNAL_RACE_S = 2.0
 #: what LIGGGHTS writes in its working folder when SIGINT/SIGTERM stops it
 FORCED_RESTARTS = "restart_forced_liggghts_*.data"
 #: seconds a runner waits for the claim lock (held only while a run's state is read and written)
@@ -385,8 +385,8 @@ def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains
         if not exited.is_set():
             stop_process_group(proc)
     tail.poll()
-    ended_early = proc.returncode != 0 or tail.signal_caught
-    if stopped_by is None and ended_early and not tail.error_line and stop.wait(SIGNAL_RACE_S):
+    ended_early = (proc.returncode != 0 or tail.signal_caught) and not tail.error_line
+    if stopped_by is None and not timed_out and ended_early and (stop.wait(SIGNAL_RACE_S) or stop.is_set()):
         stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
                     timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)

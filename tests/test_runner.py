@@ -51,8 +51,9 @@ def test_tail_reads_only_new_bytes_and_waits_for_whole_lines(tmp_path):
     assert tail.poll() and (tail.step, tail.atoms) == (400, 370)
     assert not tail.poll()  # nothing new
     with screen.open("a") as handle:
-        handle.write(LOOP.format(steps=1000, atoms=370) + "ERROR: Lost atoms: original 46 current 46 (./src/thermo.cpp:445)\n"
-                     "Y\x00\xff garbage (./src/thermo.cpp:445)\n")
+        handle.write(LOOP.format(steps=1000, atoms=370)
+                     + "ERROR: Lost atoms: original 46 current 46 (./src/thermo.cpp:445)\n"
+                     + "Y\x00\xff garbage (./src/thermo.cpp:445)\n")
     tail.poll()
     assert tail.loop_steps == 1000 and tail.grains_end == 370 and tail.loop_particle_steps == 370_000
     assert tail.error_line == "ERROR: Lost atoms: original 46 current 46"
@@ -394,7 +395,7 @@ def test_a_signal_to_the_whole_job_counts_as_interrupted(smoke_campaign):
     runner.send_signal(signal.SIGTERM)
     assert runner.wait(timeout=60) == 1
     state = read_state(layout.run(run_id))
-    assert (state.state, state.cause) == (FAILED, "interrupted") and "interrupted by SIGTERM" in state.reason
+    assert (state.state, state.cause) == (FAILED, "interrupted") and "interrupted by SIGTERM" in state.reason, state
 
 
 @pytest.mark.liggghts

@@ -25,6 +25,10 @@ from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options,
 from campaign.state import DONE, FAILED, RunState, read_state
 
 
+#: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
+MAIN_WAKE_S = 0.2
+
+
 @dataclass
 class CampaignResult:
     """What one ``campaign run`` did, run by run."""
@@ -170,8 +174,11 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
     with stop_on_signals(stop):
         for i in range(n_workers):
             threading.Thread(target=take_runs, name=f"campaign-worker-{i}", daemon=True).start()
-        while not all_ended.wait(poll_s):
-            watch.update()
+        last_update = time.monotonic()
+        while not all_ended.wait(min(poll_s, MAIN_WAKE_S)):  # signal handlers run when this thread wakes
+            if time.monotonic() - last_update >= poll_s:
+                last_update = time.monotonic()
+                watch.update()
     watch.close()
     write_calibration(layout)
     if errors:
@@ -190,7 +197,8 @@ class LocalBackend:
 
     def submit(self, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions) -> str:
         if options.dry_run:
-            return f"{sys.executable} -m campaign.cli run {layout.root} --ranks {options.ranks} --only {' '.join(run_ids)}"
+            return (f"{sys.executable} -m campaign.cli run {layout.root} --ranks {options.ranks} "
+                    f"--only {' '.join(run_ids)}")
         run_campaign(layout, ranks=options.ranks, only=run_ids, jobs=options.throttle)
         return f"local:{os.getpid()}"
 
