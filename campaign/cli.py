@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from campaign.errors import CampaignError, LayoutError, RunError, SpecError
+from campaign.pipes import reader_went_away
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,6 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", metavar="RUN_ID", default=None)
     p.add_argument("--task-index", type=int, default=None,
                    help="run the manifest row with this 0-based index (used by job arrays)")
+    p.add_argument("--expect-run-id", default=None, metavar="RUN_ID",
+                   help="with --task-index: the run the task was submitted for (found by id if rows moved)")
     p.add_argument("--retry-failed", action="store_true")
     p.add_argument("--timeout", type=float, default=None, help="seconds per run")
     p.add_argument("--json-progress", action="store_true")
@@ -83,9 +86,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         from campaign.progress import make_reporter
         from campaign.runner import run_task
         layout = CampaignLayout(args.dir).require()
+        if args.expect_run_id is not None and args.task_index is None:
+            raise SpecError("--expect-run-id goes with --task-index (job arrays); to run one run use --only RUN_ID")
         if args.task_index is not None:
             outcome = run_task(layout, args.task_index, ranks=args.ranks, timeout_s=args.timeout,
-                               retry_failed=args.retry_failed)
+                               retry_failed=args.retry_failed, expect_run_id=args.expect_run_id)
             print(f"{outcome.run_id}: {outcome.state.state}"
                   f"{': ' + (outcome.state.reason or '') if outcome.ran else ' (' + outcome.note + ')'}")
             return 1 if outcome.ran and outcome.state.state != "done" else 0
@@ -124,7 +129,9 @@ def _dispatch(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
+        sys.stdout.flush()  # a closed pipe shows here, where it is handled, not at interpreter exit
+        return code
     except (SpecError, LayoutError) as exc:
         print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -134,6 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CampaignError as exc:
         print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `campaign status DIR | head`
+        return reader_went_away()
 
 
 if __name__ == "__main__":

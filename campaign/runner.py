@@ -462,18 +462,30 @@ def select_run_ids(layout: CampaignLayout, only: Sequence[str] | None = None) ->
 
 
 def run_task(layout: CampaignLayout, task_index: int, *, ranks: int = 1, timeout_s: float | None = None,
-             retry_failed: bool = False) -> RunOutcome:
+             retry_failed: bool = False, expect_run_id: str | None = None) -> RunOutcome:
     """``campaign run DIR --task-index I``: manifest row I through :func:`run_one`, as a job array task runs it.
 
+    With ``expect_run_id`` (job scripts pass the run each task was submitted for) the run is found by
+    its id, so a re-plan while tasks wait in the queue (rows shifted by a new grid value) never makes a
+    task run another run; a run no longer planned is refused.
     SIGINT/SIGTERM (``scancel``, the end of the time limit) stop it cleanly: it ends ``failed``, ``interrupted``.
     """
     check_run_options(jobs=None, ranks=ranks, timeout_s=timeout_s)
-    run_id = run_id_at(layout, task_index)
+    run_id = run_id_at(layout, task_index) if expect_run_id is None else expected_run(layout, task_index,
+                                                                                     expect_run_id)
     with stop_on_signals(StopRequest()) as stop:
         outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed, stop=stop)
     if outcome.ran:
         write_calibration(layout)
     return outcome
+
+
+def expected_run(layout: CampaignLayout, task_index: int, run_id: str) -> str:
+    """``run_id`` if the current plan still holds it (at row ``task_index`` or any other)."""
+    if run_id not in layout.run_ids():
+        raise SpecError(f"--task-index {task_index} --expect-run-id {run_id}: that run is no longer in the plan of "
+                        f"{layout.root} (the spec changed after submission); nothing was run; submit again")
+    return run_id
 
 
 def run_id_at(layout: CampaignLayout, task_index: int) -> str:

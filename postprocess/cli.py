@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from campaign.pipes import reader_went_away
 from campaign.errors import CampaignError
 from postprocess.profiles import BIN_WIDTH_DIAMETERS
 
@@ -121,11 +122,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     prog = "postprocess profiles" if profiles else "postprocess"
     try:
         if profiles:
-            return _run_profiles(_profiles_parser().parse_args(words[1:]))
-        return _run_campaign(_campaign_parser().parse_args(words))
+            code = _run_profiles(_profiles_parser().parse_args(words[1:]))
+        else:
+            code = _run_campaign(_campaign_parser().parse_args(words))
+        sys.stdout.flush()  # a closed pipe shows here, where it is handled, not at interpreter exit
+        return code
     except (_UsageError, CampaignError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return reader_went_away()
 
 
 if __name__ == "__main__":

@@ -141,3 +141,21 @@ def test_manifest_is_plain_csv_in_si(tmp_path):
     assert float(rows[0]["grain_diameter_m"]) == pytest.approx(3e-4)
     assert float(rows[0]["slice_width_m"]) == pytest.approx(1.2e-3)
     assert os.path.getsize(tmp_path / "c" / "manifest.csv") < 10_000
+
+
+def test_a_queued_task_runs_its_own_run_after_a_replan_moved_rows(tmp_path):
+    """Job scripts pass --expect-run-id: adding a grid value while tasks wait shifts manifest rows."""
+    from campaign.errors import SpecError
+    from campaign.runner import expected_run, run_id_at
+    out = tmp_path / "camp"
+    main(["plan", str(write_spec(tmp_path, {"amplitude_mm": [0.39, 0.5], "frequency_hz": [28],
+                                            "section_mm2": [10]}, preset="smoke")), "--out", str(out)])
+    layout = CampaignLayout(out)
+    submitted = run_id_at(layout, 1)  # the a = 0.5 mm run, row 1 at submission
+    main(["plan", str(write_spec(tmp_path, {"amplitude_mm": [0.3, 0.39, 0.5], "frequency_hz": [28],
+                                            "section_mm2": [10]}, preset="smoke")), "--out", str(out)])
+    assert run_id_at(layout, 1) != submitted, "the re-plan moved it to row 2"
+    assert expected_run(layout, 1, submitted) == submitted
+    with pytest.raises(SpecError, match="no longer in the plan .* nothing was run; submit again"):
+        expected_run(layout, 1, "a9mm_gone")
+    assert main(["run", str(out), "--task-index", "1", "--expect-run-id", "a9mm_gone"]) == 2

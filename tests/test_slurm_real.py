@@ -87,7 +87,7 @@ def test_smoke_array_ends_with_every_run_done(slurm_cluster, tmp_path, capsys):
     assert rows[ids[0]]["job_id"] == f"{submission.job_id}_0"
     for index in range(4):
         log = layout.job_logs_dir / f"{submission.job_id}_{index}.out"
-        assert f"campaign: task {index} of {layout.root}" in log.read_text()
+        assert f"campaign: task {index} ({ids[index]}) of {layout.root}" in log.read_text()
     assert "nothing to submit (4 done)" in submit(layout, capsys)
     assert "nothing to submit (4 done)" in submit(layout, capsys, "--only-failed")
     assert len(read_submissions(layout)) == 1
@@ -146,8 +146,8 @@ def test_cancelled_task_shows_as_cancelled(slurm_cluster, tmp_path, capsys):
 
 FAKE_CAMPAIGN = """\
 #!/bin/bash
-# stands in for `campaign`: called as  run DIR --ranks R --retry-failed --task-index I
-index=${@: -1}
+# stands in for `campaign`: called as  run DIR --ranks R --retry-failed --task-index I --expect-run-id ID
+while [ $# -gt 0 ]; do [ "$1" = --task-index ] && index=$2; shift; done
 case $index in
   0) mpirun --allow-run-as-root -np 2 hostname ;;   # the allocation must hold 2 slots for 2 ranks
   1) exit 3 ;;

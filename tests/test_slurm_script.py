@@ -154,8 +154,9 @@ def test_base_script_runs_the_task_command_with_the_index(tmp_path):
     done = shell.run(["bash", str(script), "2"])
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "argv").read_text().splitlines() == ["run", str(folder), "--ranks", "3", "--retry-failed",
-                                                            "--task-index", "2"]
+                                                            "--task-index", "2", "--expect-run-id", "r2"]
     assert shell.run(["bash", str(script)]).returncode != 0  # no index: refused
+    assert shell.run(["bash", str(script), "5"]).returncode == 2  # an index this submission does not hold
 
 
 def test_task_indices_refuse_runs_outside_the_manifest(tmp_path):
