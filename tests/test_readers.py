@@ -200,3 +200,100 @@ def test_random_access_to_one_indexed_frame(name):
     expected = frames(name, columns=("id", "x"))[2]
     assert frame.timestep == expected.timestep == 10000
     np.testing.assert_array_equal(frame.data.to_numpy(), expected.data.to_numpy())
+
+
+def _rewrite_atom_lines(source: Path, dest: Path, rewrite) -> Path:
+    """A copy of the text dump ``source`` with every atom line replaced by ``rewrite(words)``."""
+    out, in_atoms = [], False
+    for line in source.read_text().splitlines():
+        if line.startswith("ITEM:"):
+            in_atoms = line.startswith("ITEM: ATOMS")
+            out.append(line)
+        elif in_atoms:
+            out.append(rewrite(line.split()))
+        else:
+            out.append(line)
+    dest.write_text("\n".join(out) + "\n")
+    return dest
+
+
+@pytest.mark.parametrize("layout", ["aligned", "tabs"])
+def test_atom_lines_split_by_runs_of_blanks_give_the_same_numbers(layout, tmp_path):
+    join = {"aligned": lambda words: "".join(f"{w:>15}" for w in words),
+            "tabs": lambda words: "\t".join(words)}[layout]
+    path = _rewrite_atom_lines(Path(df.TEXT_ONE_FILE), tmp_path / "all_frames.txt", join)
+    columns = ["id", "type", "x", "z", "radius"]
+    reference = list(iter_frames(df.TEXT_ONE_FILE, columns))
+    got = list(iter_frames(path, columns))
+    assert [f.timestep for f in got] == list(df.TINY_STEPS)
+    for ref, frame in zip(reference, got, strict=True):
+        assert frame.data["id"].dtype == np.int64
+        np.testing.assert_array_equal(frame.data.to_numpy(), ref.data.to_numpy())
+
+
+def test_nan_and_inf_values_are_read_as_such(tmp_path):
+    path = tmp_path / "dump.100.txt"
+    path.write_text("ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS ff pp ff\n0 1\n0 1\n0 1\n"
+                    "ITEM: ATOMS id type x z \n1 1 nan 0.5 \n2 1 inf -nan \n3 1 -inf 1e-300 \n")
+    frame = next(iter(iter_frames(path, ["id", "x", "z"])))
+    np.testing.assert_array_equal(frame.data["x"], [np.nan, np.inf, -np.inf])
+    assert np.isnan(frame.data["z"][1]) and frame.data["z"][2] == 1e-300
+
+
+def test_frame_data_can_be_changed_in_place():
+    frame = frames("text-per-frame")[0]
+    frame.data.loc[0, "x"] = 1.0
+    frame.data["z"] -= 0.001
+    assert frame.data.loc[0, "x"] == 1.0
+
+
+@pytest.mark.parametrize("bad, match", [
+    ("5 1 0.1 0.2", r"the first atom line holds 4 values but the ITEM: ATOMS line names 5 columns \(id type x y z\)"),
+    ("5 1 0.1 oops 0.3", r"atom lines cannot be parsed \(could not parse `oops` .*column 'y'.*\); the file is damaged"),
+    ("5 1.5 0.1 0.2 0.3", r"atom lines cannot be parsed \(could not parse `1\.5` .*column 'type'.*\); the file is"),
+])
+def test_a_damaged_atom_line_names_the_frame(bad, match, tmp_path):
+    path = tmp_path / "dump.100.txt"
+    path.write_text("ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff pp ff\n0 1\n0 1\n0 1\n"
+                    f"ITEM: ATOMS id type x y z \n{bad} \n6 1 0.4 0.5 0.6 \n")
+    with pytest.raises(ReadError, match=r"dump .*dump\.100\.txt, frame at step 100: " + match):
+        list(iter_frames(path, ["type", "y"]))
+
+
+def test_a_short_line_in_the_middle_of_a_frame_is_an_error(tmp_path):
+    path = tmp_path / "dump.100.txt"
+    path.write_text("ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS ff pp ff\n0 1\n0 1\n0 1\n"
+                    "ITEM: ATOMS id type x y z \n1 1 0.1 0.2 0.3 \n2 1 0.4 \n3 1 0.7 0.8 0.9 \n")
+    with pytest.raises(ReadError, match=r"frame at step 100: atom lines cannot be parsed \(1 atom line\(s\) with no "
+                                        r"value in column z\)"):
+        list(iter_frames(path, ["x", "z"]))
+
+
+@pytest.fixture
+def reader_without_isal(monkeypatch):
+    """The text reader as it is where python-isal is not installed: inflating with zlib."""
+    import importlib
+    import sys
+
+    from postprocess.readers import lammps_text
+
+    monkeypatch.setitem(sys.modules, "isal", None)  # import isal now raises ImportError
+    importlib.reload(lammps_text)
+    yield lammps_text
+    monkeypatch.undo()
+    importlib.reload(lammps_text)
+
+
+@pytest.mark.parametrize("keep", [1.0, 0.5])
+def test_gzip_dumps_are_read_with_zlib_where_isal_is_missing(reader_without_isal, keep, tmp_path):
+    import zlib
+
+    assert reader_without_isal._zlib is zlib
+    files = _copy(df.TEXT_ONE_FILE_GZ, tmp_path)
+    if keep < 1:
+        _truncate(files[0], keep, last_frame_only=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = [f.timestep for f in iter_frames(files[0], ["x"])]
+    assert got == (list(df.TINY_STEPS) if keep == 1 else [9000, 9500, 10000])
+    assert any(issubclass(w.category, TruncatedFrameWarning) for w in caught) == (keep < 1)

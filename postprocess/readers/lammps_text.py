@@ -13,21 +13,24 @@ A frame is::
     ITEM: ATOMS id type x y z vx vy vz radius mass
     27 1 -0.000747339 0.000306903 ...
 
-Reading is one pass per file. A plain file is memory-mapped: ``find`` locates each
-``ITEM: TIMESTEP`` (the index of frames by byte offset), only the few header lines are decoded, and
-pandas' C parser reads the asked columns (``usecols``, fixed dtypes, no NA detection) straight from
-the file at the frame's offset. A ``.gz`` file is inflated once, in large chunks, and each frame is
-parsed as soon as the next header (or the end) closes it. A frame is complete when it has its
-``NUMBER OF ATOMS`` lines and ends with a newline; a frame cut short by a killed run is reported
-as such (``complete=False``) and never parsed into half a table.
+Reading is one pass per file. A plain file is memory-mapped: a one-byte search locates each
+``ITEM: TIMESTEP`` (the index of frames by byte offset), only the few header lines are decoded,
+and the frame's atom lines are copied out of the map once and parsed. A ``.gz`` file is inflated
+once, 64 kB of compressed bytes at a time (by ISA-L when python-isal is installed, else by zlib),
+and each frame is parsed as soon as the next header (or the end) closes it.
+
+Atom lines split by single spaces, as LIGGGHTS writes them, are parsed by polars' CSV reader: it
+skips the fields it is not asked for without converting them and converts the asked ones to int64
+or float64. Any other layout (aligned columns, tabs) goes to pandas' C parser with a whitespace
+separator. A frame is complete when it has its ``NUMBER OF ATOMS`` lines and ends with a newline;
+a frame cut short by a killed run is reported as such (``complete=False``) and never parsed into
+half a table. The DataFrames own writable copies of the numbers.
 """
 from __future__ import annotations
 
-import gzip
 import io
 import mmap
 import re
-import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -35,29 +38,63 @@ from typing import IO
 
 import numpy as np
 import pandas as pd
+import polars as pl
 
 from campaign.errors import ReadError
 from postprocess.readers import Box, Frame, FrameRef, missing_column_error
+
+try:  # ISA-L inflates gzip about three times faster than zlib; zlib only where python-isal is missing
+    from isal import igzip as _gzip
+    from isal import isal_zlib as _zlib
+except ImportError:
+    import gzip as _gzip  # type: ignore[no-redef]
+    import zlib as _zlib  # type: ignore[no-redef]
 
 FORMAT = "lammps_text"
 MARK = b"ITEM: TIMESTEP"
 ATOMS = b"ITEM: ATOMS"
 CHUNK_BYTES = 1 << 24
+#: Compressed bytes inflated per call: the pieces that come out (about 300 kB) stay in the CPU cache,
+#: which takes about a third less time than inflating 4 MB per call.
+INFLATE_BYTES = 1 << 16
 #: Columns LIGGGHTS writes as integers; every other column is read as float64.
 INTEGER_COLUMNS = frozenset({"id", "type", "mol", "id_multisphere", "ix", "iy", "iz", "proc", "procp1"})
 
 
 def _open(path: Path) -> IO[bytes]:
     if path.name.endswith(".gz"):
-        return gzip.open(path, "rb")  # type: ignore[return-value]
+        return _gzip.open(path, "rb")  # type: ignore[return-value]
     return open(path, "rb")
 
 
-def _chunks(path: Path) -> Iterator[bytes]:
-    """The decompressed bytes of ``path`` in large chunks, then one empty chunk.
+def _find_mark(view: bytes | bytearray | mmap.mmap, start: int) -> int:
+    """Offset of the next ``ITEM: TIMESTEP`` at or after ``start``, or -1.
 
-    A ``.gz`` file is decompressed with zlib directly, so a file cut short (a killed run)
-    yields everything up to the cut instead of raising; concatenated gzip members are followed.
+    LIGGGHTS writes numbers in atom lines (``%g``: ``nan`` and ``inf`` in lower case), which hold no
+    capital I, so a search for that one byte (memchr) crosses them at memory speed and stops at the
+    ``ITEM:`` lines, where the whole mark is compared (a stop anywhere else only costs a compare).
+    A search for the whole mark is about seven times slower over a frame of 50,000 atoms.
+    """
+    while (i := view.find(b"I", start)) >= 0:
+        if view[i:i + len(MARK)] == MARK:
+            return i
+        start = i + 1
+    return -1
+
+
+def _count_lines(view: bytes | bytearray | mmap.mmap, start: int, end: int) -> int:
+    """The number of newlines in ``view[start:end]``, counted without copying the span."""
+    if end <= start:
+        return 0
+    return int(np.count_nonzero(np.frombuffer(view, np.uint8, end - start, start) == 0x0A))
+
+
+def _chunks(path: Path) -> Iterator[bytes]:
+    """The decompressed bytes of ``path`` in pieces, then one empty piece.
+
+    A ``.gz`` file is inflated by a decompressor object (ISA-L's, else zlib's) rather than a gzip
+    file object, so a file cut short (a killed run) yields everything up to the cut instead of
+    raising; concatenated gzip members are followed.
     """
     with open(path, "rb") as raw:
         if not path.name.endswith(".gz"):
@@ -65,8 +102,8 @@ def _chunks(path: Path) -> Iterator[bytes]:
                 yield chunk
             yield b""
             return
-        inflater = zlib.decompressobj(wbits=31)
-        while compressed := raw.read(CHUNK_BYTES // 4):
+        inflater = _zlib.decompressobj(wbits=31)
+        while compressed := raw.read(INFLATE_BYTES):
             try:
                 while compressed:
                     out = inflater.decompress(compressed)
@@ -74,8 +111,8 @@ def _chunks(path: Path) -> Iterator[bytes]:
                         yield out
                     compressed = inflater.unused_data if inflater.eof else b""
                     if inflater.eof:
-                        inflater = zlib.decompressobj(wbits=31)
-            except zlib.error as exc:
+                        inflater = _zlib.decompressobj(wbits=31)
+            except _zlib.error as exc:
                 raise ReadError(f"dump {path} is not a readable gzip file ({exc}); "
                                 f"decompress it with gunzip to see what it holds") from None
         tail = inflater.flush()
@@ -131,7 +168,7 @@ def _parse_header(text: str, path: Path, offset: int) -> dict:
 
 def first_timestep(path: Path) -> int:
     """The time step of the first frame of ``path``, from its first bytes only (for ordering files)."""
-    with (gzip.open(path, "rb") if path.name.endswith(".gz") else open(path, "rb")) as handle:
+    with _open(path) as handle:
         try:
             head = handle.read(4096)
         except (OSError, EOFError):
@@ -148,33 +185,76 @@ def _columns_to_read(ref: FrameRef, columns: list[str] | None) -> list[str]:
     return names
 
 
-def _parse_atoms(source: IO[bytes], first_line: bytes, ref: FrameRef, names: list[str]) -> pd.DataFrame | None:
-    """The columns ``names`` of the next ``ref.n_atoms`` lines of ``source``; None if there are fewer."""
+def _numpy_type(column: str) -> type:
+    return np.int64 if column in INTEGER_COLUMNS else np.float64
+
+
+def _read_single_spaced(block: bytes, n_fields: int, order: list[int], ref: FrameRef) -> list[np.ndarray]:
+    """Columns ``order`` of atom lines whose fields are split by one space, read by polars.
+
+    polars finds the separators without tokenising the fields it is not asked for and converts only
+    the asked ones: on four of LIGGGHTS' ten columns about twice as fast as pandas' C parser, whose
+    tokeniser alone takes longer than that. ``n_fields`` counts LIGGGHTS' trailing space as an empty
+    last field, typed as text and never read. Fields are named after the dump's columns, so that
+    polars' messages name the column of a value it cannot parse.
+    """
+    names = list(ref.columns) if len(set(ref.columns)) == len(ref.columns) else [f"column {i + 1}" for i in
+                                                                                  range(len(ref.columns))]
+    names += [f"(trailing field {i + 1})" for i in range(n_fields - len(names))]
+    schema = {name: (pl.String if i >= len(ref.columns) else
+                     pl.Int64 if ref.columns[i] in INTEGER_COLUMNS else pl.Float64) for i, name in enumerate(names)}
+    table = pl.read_csv(block, has_header=False, separator=" ", quote_char=None, columns=order, schema=schema,
+                        n_rows=ref.n_atoms)
+    arrays = []
+    for position in order:
+        series = table.get_column(names[position])
+        if series.null_count():
+            raise ValueError(f"{series.null_count()} atom line(s) with no value in column {ref.columns[position]}")
+        arrays.append(series.to_numpy())
+    return arrays
+
+
+def _read_whitespace(block: bytes, order: list[int], ref: FrameRef) -> list[np.ndarray]:
+    """Columns ``order`` of atom lines split by any run of blanks (aligned columns, tabs), by pandas."""
+    table = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, usecols=order, engine="c", nrows=ref.n_atoms,
+                        dtype={p: _numpy_type(ref.columns[p]) for p in order}, na_filter=False)
+    return [table[p].to_numpy() for p in order]
+
+
+def _parse_atoms(block: bytes, ref: FrameRef, names: list[str]) -> pd.DataFrame | None:
+    """The columns ``names`` of the atom lines ``block`` (ending with a newline); None if it holds fewer
+    than ``ref.n_atoms`` lines."""
     if ref.n_atoms == 0:
-        return pd.DataFrame({name: np.empty(0, dtype=np.int64 if name in INTEGER_COLUMNS else np.float64)
-                             for name in names})
+        return pd.DataFrame({name: np.empty(0, dtype=_numpy_type(name)) for name in names})
+    first = block[:block.find(b"\n")]
+    n_values = len(first.split())
+    if n_values != len(ref.columns):
+        raise ReadError(f"dump {ref.path}, frame at step {ref.timestep}: the first atom line holds {n_values} "
+                        f"values but the ITEM: ATOMS line names {len(ref.columns)} columns "
+                        f"({' '.join(ref.columns)}); the file is damaged or not written by `dump custom`")
     order = sorted({ref.columns.index(name) for name in names})
-    plain = first_line[:1] != b" " and b"  " not in first_line and b"\t" not in first_line
-    dtypes = {p: (np.int64 if ref.columns[p] in INTEGER_COLUMNS else np.float64) for p in order}
     try:
-        table = pd.read_csv(source, sep=" " if plain else r"\s+", header=None, usecols=order, dtype=dtypes,
-                            engine="c", nrows=ref.n_atoms, na_filter=False)
-    except (ValueError, pd.errors.ParserError) as exc:
+        if first[:1] != b" " and b"  " not in first and b"\t" not in first:
+            arrays = _read_single_spaced(block, first.count(b" ") + 1, order, ref)
+        else:
+            arrays = _read_whitespace(block, order, ref)
+    except (ValueError, pd.errors.ParserError, pl.exceptions.PolarsError) as exc:
+        reason = str(exc).strip().splitlines()[0]
         raise ReadError(f"dump {ref.path}, frame at step {ref.timestep}: atom lines cannot be parsed "
-                        f"({exc}); the file is damaged or not written by `dump custom`") from None
-    if len(table) < ref.n_atoms:
+                        f"({reason}); the file is damaged or not written by `dump custom`") from None
+    if len(arrays[0]) < ref.n_atoms:
         return None
-    table.columns = [ref.columns[p] for p in order]
-    return table if list(table.columns) == names else table[names]
+    by_position = dict(zip(order, arrays))
+    return pd.DataFrame({name: by_position[ref.columns.index(name)] for name in names})
 
 
 def _parse_span(view: bytes | bytearray | mmap.mmap, start: int, end: int, ref: FrameRef,
                 names: list[str]) -> pd.DataFrame | None:
-    """Parse the atom lines ``view[start:end]``; None if the frame is cut short."""
+    """Parse the atom lines ``view[start:end]``, copied out once; None if the frame is cut short."""
     if ref.n_atoms and (end <= start or view[end - 1] != 0x0A):  # the file ends inside an atom line
         return None
-    newline = view.find(b"\n", start, end)
-    return _parse_atoms(io.BytesIO(view[start:end]), bytes(view[start:newline]), ref, names)
+    block = bytes(memoryview(view)[start:end]) if isinstance(view, bytearray) else view[start:end]
+    return _parse_atoms(block, ref, names)
 
 
 Select = Callable[[FrameRef], bool]
@@ -201,7 +281,7 @@ def iter_file(path: Path, columns: list[str] | None,
         buf += chunk
         while True:
             if fields is None:
-                j = buf.find(MARK, search_from)
+                j = _find_mark(buf, search_from)
                 if j < 0:
                     if eof:
                         break
@@ -226,7 +306,7 @@ def iter_file(path: Path, columns: list[str] | None,
                 fields = _parse_header(buf[j:line_end].decode("ascii", "replace"), path, base + j)
                 fields["frame_offset"] = base + j
                 atoms = search_from = line_end + 1
-            j = buf.find(MARK, search_from)
+            j = _find_mark(buf, search_from)
             if j < 0 and not eof:
                 search_from = max(atoms, len(buf) - len(MARK) + 1)
                 break
@@ -241,7 +321,7 @@ def iter_file(path: Path, columns: list[str] | None,
                     ref = replace(ref, complete=False)
                 else:
                     frame = Frame(timestep=ref.timestep, time_s=fields["time_s"], box=ref.box, data=table, path=path)
-            elif buf.count(b"\n", atoms, end) < ref.n_atoms:
+            elif _count_lines(buf, atoms, end) < ref.n_atoms:
                 ref = replace(ref, complete=False)
             yield ref, frame
             del buf[:end]
@@ -255,14 +335,14 @@ def iter_file(path: Path, columns: list[str] | None,
 
 def _iter_plain_file(path: Path, columns: list[str] | None,
                      select: Select) -> Iterator[tuple[FrameRef, Frame | None]]:
-    """:func:`iter_file` for an uncompressed file: frames found in a memory map, parsed from the file."""
+    """:func:`iter_file` for an uncompressed file: frames found in a memory map, each copied out once and parsed."""
     with open(path, "rb") as handle:
         size = handle.seek(0, 2)
         if size == 0:
             return
         with mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as view:
             position = 0
-            while (j := view.find(MARK, position)) >= 0:
+            while (j := _find_mark(view, position)) >= 0:
                 k = view.find(ATOMS, j)
                 line_end = view.find(b"\n", k) if k >= 0 else -1
                 if line_end < 0:  # the header is cut short
@@ -272,7 +352,7 @@ def _iter_plain_file(path: Path, columns: list[str] | None,
                     return
                 fields = _parse_header(view[j:line_end].decode("ascii", "replace"), path, j)
                 atoms = line_end + 1
-                following = view.find(MARK, atoms)
+                following = _find_mark(view, atoms)
                 end = size if following < 0 else following
                 ref = FrameRef(path=path, format=FORMAT, timestep=fields["timestep"], n_atoms=fields["n_atoms"],
                                offset=atoms, length=end - atoms, columns=fields["columns"], box=fields["box"],
@@ -281,16 +361,13 @@ def _iter_plain_file(path: Path, columns: list[str] | None,
                 ends_a_line = end == atoms or view[end - 1] == 0x0A
                 if select(ref):
                     names = _columns_to_read(ref, columns)
-                    table = None
-                    if ends_a_line:
-                        handle.seek(atoms)
-                        table = _parse_atoms(handle, view[atoms:view.find(b"\n", atoms, end)], ref, names)
+                    table = _parse_span(view, atoms, end, ref, names)
                     if table is None:
                         ref = replace(ref, complete=False)
                     else:
                         frame = Frame(timestep=ref.timestep, time_s=fields["time_s"], box=ref.box, data=table,
                                       path=path)
-                elif not ends_a_line or view[atoms:end].count(b"\n") < ref.n_atoms:
+                elif not ends_a_line or _count_lines(view, atoms, end) < ref.n_atoms:
                     ref = replace(ref, complete=False)
                 yield ref, frame
                 position = end
