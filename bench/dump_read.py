@@ -1,29 +1,38 @@
-"""Benchmark the text dump reader against a full pandas.read_csv and a line-by-line Python reader.
+"""Benchmark the text dump reader against a full pandas.read_csv and LPP's pure-Python reader.
 
-    .venv/bin/python bench/dump_read.py [--atoms 50000] [--frames 12] [--gzip]
+    .venv/bin/python bench/dump_read.py [--atoms 50000] [--frames 12] [--rounds 7] [--gzip]
 
 Writes synthetic LIGGGHTS `dump custom` frames (the deck's 10 columns, 6 significant digits, one
-file per frame) to a temporary folder, then times, on the same frames:
+file per frame) to a temporary folder, then, in each round, times one after the other on the same
+frames (the order turns from round to round):
 
 - ``iter_frames`` reading the four columns postprocessing needs (``type x z radius``);
-- the baseline: ``pandas.read_csv`` of every column of every frame (skipping the 9 header lines);
-- a pure-Python reader with the loop of LPP / Pizza.py's ``dump.py`` (``split``, ``float``, rows into numpy).
+- ``pandas.read_csv`` of every column of every frame (skipping the 9 header lines);
+- LPP's reader: what ``dump("dump.*")`` of Pizza.py, the tool LPP is built on, does to read
+  (lammps/pizza ``src/dump.py``, ``read_all`` and ``read_snapshot``), in Python 3.
 
-Only ratios are printed as results, each the best of interleaved rounds (the machine is shared;
-absolute times vary run to run).
-Goals: iter_frames / read_csv <= 0.5, pure Python / iter_frames >= 10.
+The machine is shared, so only ratios are printed, each taken within one round (the readers ran
+back to back, under about the same load): their median and range over the rounds, and whether each
+goal holds in the median and in how many rounds.
+Goals: iter_frames / read_csv <= 0.5, LPP reader / iter_frames >= 10.
 """
 from __future__ import annotations
 
 import argparse
 import gzip
+import importlib.util
+import os
+import shlex
+import statistics
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import pandas as pd
+import polars as pl
 
 from postprocess.dumps import iter_frames
 
@@ -63,63 +72,99 @@ def read_full_pandas(paths: list[Path]) -> float:
     return total
 
 
-def read_python(paths: list[Path]) -> float:
-    """Line by line, every column to float, into a numpy array row by row: the loop of LPP's dump.py."""
-    total = 0.0
+def _lpp_snapshot(handle: IO[str]) -> dict | None:
+    """One snapshot as Pizza.py's ``read_snapshot`` reads it; None at the end of the file.
+
+    Header lines one by one (box bounds to floats), a zeroed per-atom selection array, then every
+    atom line read, split and appended to one list of words, every word converted with float(), and
+    the (atoms x columns) array filled row by row. Only ``map`` became ``list(map(...))`` for Python 3.
+    """
+    if not handle.readline():  # ITEM: TIMESTEP
+        return None
+    step = int(handle.readline().split()[0])
+    handle.readline()  # ITEM: NUMBER OF ATOMS
+    n_atoms = int(handle.readline())
+    aselect = np.zeros(n_atoms)
+    handle.readline()  # ITEM: BOX BOUNDS ff pp ff
+    box = [[float(word) for word in handle.readline().split()[:2]] for _ in range(3)]
+    handle.readline()  # ITEM: ATOMS id type ...
+    words = handle.readline().split()
+    n_columns = len(words)
+    for _ in range(1, n_atoms):
+        words += handle.readline().split()
+    floats = list(map(float, words))
+    atoms = np.zeros((n_atoms, n_columns), float)
+    start, stop = 0, n_columns
+    for i in range(n_atoms):
+        atoms[i] = floats[start:stop]
+        start, stop = stop, stop + n_columns
+    return {"time": step, "natoms": n_atoms, "box": box, "aselect": aselect, "atoms": atoms}
+
+
+def read_lpp(paths: list[Path]) -> float:
+    """Pizza.py's ``dump(files)`` reading: ``read_all``, then the selection of every atom.
+
+    A ``.gz`` file is read through a ``gunzip -c`` pipe as Pizza does (so it inflates in another
+    process, on another core when one is free), a plain one as text. After reading, the snapshots
+    are sorted by time and ``tselect.all()`` marks every atom of every snapshot selected, one by one.
+    """
+    snaps = []
     for path in paths:
-        opener = gzip.open if path.name.endswith(".gz") else open
-        with opener(path, "rt") as handle:
-            while handle.readline():  # ITEM: TIMESTEP
-                handle.readline()
-                handle.readline()
-                n_atoms = int(handle.readline())
-                for _ in range(4):
-                    handle.readline()  # box bounds
-                handle.readline()  # ITEM: ATOMS ...
-                words = handle.readline().split()
-                n_columns = len(words)
-                for _ in range(1, n_atoms):
-                    words += handle.readline().split()
-                floats = list(map(float, words))
-                atoms = np.zeros((n_atoms, n_columns), float)
-                start, stop = 0, n_columns
-                for i in range(n_atoms):
-                    atoms[i] = floats[start:stop]
-                    start, stop = stop, stop + n_columns
-                total += float(atoms[:, 2].sum())
-    return total
+        gz = path.name.endswith(".gz")
+        with (os.popen(f"gunzip -c {shlex.quote(str(path))}", "r") if gz else open(path)) as handle:
+            while (snap := _lpp_snapshot(handle)) is not None:
+                snaps.append(snap)
+    snaps.sort(key=lambda snap: snap["time"])
+    for snap in snaps:
+        aselect = snap["aselect"]
+        for i in range(snap["natoms"]):
+            aselect[i] = 1
+    return sum(float(snap["atoms"][:, 2].sum()) for snap in snaps)
 
 
-def best_of(repeats: int, reader: Callable[[list[Path]], float], paths: list[Path]) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        reader(paths)
-        times.append(time.perf_counter() - start)
-    return min(times)
+def timed(reader: Callable[[list[Path]], float], paths: list[Path]) -> float:
+    start = time.perf_counter()
+    reader(paths)
+    return time.perf_counter() - start
+
+
+def summary(label: str, ratios: list[float], goal: float, at_most: bool, unit: str = "") -> str:
+    held = sum(r <= goal if at_most else r >= goal for r in ratios)
+    median = statistics.median(ratios)
+    met = median <= goal if at_most else median >= goal
+    spread = f"{median:.2f}{unit} [{min(ratios):.2f}{unit} - {max(ratios):.2f}{unit}]"
+    return (f"{label} = {spread:26s} goal {'<=' if at_most else '>='} {goal:g}{unit}: "
+            f"{'met' if met else 'NOT met'} in the median, held in {held} of {len(ratios)} rounds")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--atoms", type=int, default=50000)
     parser.add_argument("--frames", type=int, default=12)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=7, help="rounds of the three readers, back to back")
     parser.add_argument("--gzip", action="store_true", help="compress the frames")
     args = parser.parse_args()
+    readers = {"ours": read_ours, "full": read_full_pandas, "lpp": read_lpp}
     with tempfile.TemporaryDirectory() as tmp:
         paths = write_frames(Path(tmp), args.atoms, args.frames, args.gzip)
         size_mb = sum(p.stat().st_size for p in paths) / 1e6
-        assert abs(read_ours(paths) - read_full_pandas(paths)) < 1e-9 * args.atoms * args.frames
-        ours = full = python = float("inf")
-        for round_ in range(args.repeats):  # interleaved, so load from other work hits all readers alike
-            ours = min(ours, best_of(1, read_ours, paths))
-            full = min(full, best_of(1, read_full_pandas, paths))
-            if round_ < 2:
-                python = min(python, best_of(1, read_python, paths))
+        sums = {name: reader(paths) for name, reader in readers.items()}  # also warms the page cache
+        assert abs(sums["ours"] - sums["full"]) < 1e-9 * args.atoms * args.frames, sums
+        assert abs(sums["ours"] - sums["lpp"]) < 1e-9 * args.atoms * args.frames, sums
+        to_full, from_lpp = [], []
+        names = list(readers)
+        for round_ in range(args.rounds):
+            order = names[round_ % 3:] + names[:round_ % 3]
+            seconds = {name: timed(readers[name], paths) for name in order}
+            to_full.append(seconds["ours"] / seconds["full"])
+            from_lpp.append(seconds["lpp"] / seconds["ours"])
     kind = "gzip" if args.gzip else "plain"
-    print(f"{args.frames} frames x {args.atoms} atoms, {kind}, {size_mb:.0f} MB; reading {' '.join(NEEDED)}")
-    print(f"iter_frames / full pandas.read_csv = {ours / full:.2f}   (goal <= 0.5)")
-    print(f"pure-Python line reader / iter_frames = {python / ours:.1f}x   (goal >= 10)")
+    inflate = "isal" if importlib.util.find_spec("isal") else "zlib"
+    print(f"{args.frames} frames x {args.atoms} atoms, {kind}, {size_mb:.0f} MB; iter_frames reads {' '.join(NEEDED)} "
+          f"(polars on {pl.thread_pool_size()} threads" + (f", inflate by {inflate})" if args.gzip else ")"))
+    print(f"ratios within each of {args.rounds} rounds: median [min - max]")
+    print(summary("iter_frames / full pandas.read_csv", to_full, 0.5, at_most=True))
+    print(summary("LPP reader / iter_frames          ", from_lpp, 10, at_most=False, unit="x"))
 
 
 if __name__ == "__main__":
