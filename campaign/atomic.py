@@ -13,12 +13,24 @@ from pathlib import Path
 from typing import Any
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: Files get the mode an ordinary open() would give (0666 less the umask), not mkstemp's 0600, so a
+#: group sharing a campaign folder on a cluster can read its manifest, decks and results.
+FILE_MODE = 0o666 & ~_current_umask()
+
+
 def write_bytes(path: Path, payload: bytes) -> None:
     """Write ``payload`` to ``path`` atomically, creating parent folders."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
             handle.write(payload)
             handle.flush()
