@@ -171,7 +171,17 @@ def check_sbatch_arg(arg: str, where: str = "--sbatch-arg") -> str:
     if not arg.startswith("-") or "\n" in arg or not arg.strip():
         raise SpecError(f"{where}: {arg!r} is not an sbatch option; give options like '--qos=normal' "
                         f"(on the command line: --sbatch-arg=--qos=normal)")
+    name = arg.split("=", 1)[0]
+    if name in RESERVED_SBATCH_OPTIONS or (not name.startswith("--") and name[:2] in RESERVED_SHORT_OPTIONS):
+        raise SpecError(f"{where}: {arg!r} sets what campaign submit decides itself (the array of runs, the job "
+                        f"name, the output files, the working folder); leave it out: use --throttle for %M "
+                        f"and --only-failed to choose runs")
     return arg
+
+
+#: sbatch options that campaign submit sets: an extra argument may not override them.
+RESERVED_SBATCH_OPTIONS = ("--array", "--job-name", "--output", "--error", "--chdir", "--parsable", "--wrap")
+RESERVED_SHORT_OPTIONS = ("-a", "-J", "-o", "-e", "-D")
 
 
 def load_profile(path: Path) -> ClusterProfile:
@@ -182,6 +192,8 @@ def load_profile(path: Path) -> ClusterProfile:
     except FileNotFoundError as exc:
         raise SpecError(f"cluster profile {path} does not exist; write one (see docs/cluster.md) "
                         f"or leave out --profile") from exc
+    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not text
+        raise SpecError(f"cluster profile {path} cannot be read ({exc}); give the path of a TOML file") from exc
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

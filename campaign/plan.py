@@ -23,6 +23,7 @@ from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, to_si
 from campaign.shell import liggghts_version
+from campaign.errors import SpecError
 from campaign.spec import Spec, load_spec, run_parameter_hash
 from campaign.state import read_state
 
@@ -119,6 +120,8 @@ def _cell(value: Any) -> str:
 def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     """Plan ``spec_path`` into ``out_dir`` (see the module docstring for what is kept and written)."""
     spec = load_spec(spec_path)
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise SpecError(f"--out {out_dir} is a file, not a campaign folder; choose a folder (it is created if missing)")
     layout = CampaignLayout(out_dir)
     runs = build_runs(spec, spec_sha=spec.sha256(), ligg_version=liggghts_version(),
                       throughput=measured_throughput(layout))

@@ -165,6 +165,8 @@ def load_spec(path: Path) -> Spec:
         raise SpecError(f"spec file {path} does not exist; write one with `campaign init`") from exc
     except UnicodeDecodeError as exc:
         raise SpecError(f"spec file {path} is not UTF-8 text") from exc
+    except OSError as exc:  # a folder, no permission, ...
+        raise SpecError(f"spec file {path} cannot be read ({exc.strerror}); give the path of a TOML file") from exc
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -132,6 +132,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return reader_went_away()
+    except OSError as exc:  # a path that is a folder, a file, unwritable, a full disk...
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"{prog}: error: cannot use{where}: {exc.strerror or exc}; check the path and its permissions",
+              file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
