@@ -135,6 +135,9 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
     for key, values in grid_doc.items():
         if key not in BY_KEY:
             raise SpecError(f"{source}: unknown grid key grid.{key}{_nearest(key, list(BY_KEY))}")
+        if not BY_KEY[key].in_run_id:
+            raise SpecError(f"{source}: grid.{key} cannot be a grid axis: it is a cost-model figure that changes no "
+                            f"run; give one value at the top level ({key} = ...)")
         if not isinstance(values, list):
             values = [values]
         if not values:

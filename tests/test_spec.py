@@ -70,6 +70,8 @@ def test_resolved_toml_round_trips():
     ({"grid": GRID, "shake_s": [1, 2]}, r"shake_s = \[1, 2\] is a list; put lists under \[grid\]"),
     ({"grid": GRID, "frame": "moving"}, r"frame = 'moving' is not allowed: one of 'tray', 'lab'"),
     ({"grid": GRID, "preset": "huge"}, r"preset = 'huge' is not known; choose one of 'smoke', 'demo', 'production'"),
+    ({"grid": GRID | {"throughput_particle_steps_per_core_s": [1e6, 5e6]}},
+     r"grid.throughput_particle_steps_per_core_s cannot be a grid axis: it is a cost-model figure"),
     ({}, r"no \[grid\] table"),
     ({"grid": {}}, r"\[grid\] is empty"),
     ({"grid": {"seed": list(range(1001)), "amplitude_mm": [0.1 + i / 1000 for i in range(1000)]}},
