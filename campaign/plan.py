@@ -18,7 +18,7 @@ from typing import Any, TextIO
 from campaign import __version__
 from campaign.atomic import write_if_changed, write_json
 from campaign.calibrate import measured_throughput
-from campaign.layout import CampaignLayout
+from campaign.layout import DUMP_PATTERN, PLATE, CampaignLayout
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, to_si
@@ -89,7 +89,8 @@ def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: floa
         run_id = make_run_id(params, grid_keys)
         si = to_si(params)
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
-                   "derived": scene.derived_record(), "plate_file": "plate.stl", "plate": scene.plate_m}
+                   "derived": scene.derived_record(), "plate_file": PLATE, "plate": scene.plate_m,
+                   "dump_pattern": DUMP_PATTERN}
         deck = render(FRAME_TEMPLATES[si["frame"]], context)
         plate = render("plate.stl.j2", context) if si["frame"] == "lab" else None
         record = {"run_id": run_id, "parameters": params, "si": si, "derived": scene.derived_record(),

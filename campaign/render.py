@@ -56,6 +56,18 @@ def deck_word(value: Any) -> str:
     return value
 
 
+_PATH = re.compile(r"^[A-Za-z0-9_.+\-]+(/[A-Za-z0-9_.+*\-]+)*$")
+
+
+def deck_path(value: Any) -> str:
+    """A relative file path or dump pattern for a deck (``dumps/dump.*.txt``): words joined by ``/``,
+    ``*`` allowed after the first; no spaces, newlines, ``..`` or absolute paths."""
+    _defined(value)
+    if not isinstance(value, str) or not _PATH.match(value) or ".." in value.split("/"):
+        raise SpecError(f"deck path must be relative words joined by '/', got {value!r}")
+    return value
+
+
 def deck_numbers(values: Any) -> str:
     """A space-separated list of :func:`deck_number`."""
     return " ".join(deck_number(v) for v in values)
@@ -66,7 +78,7 @@ def _environment(folder: str) -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(folder), undefined=jinja2.StrictUndefined,
                              autoescape=False, keep_trailing_newline=True, trim_blocks=True,
                              lstrip_blocks=True)
-    env.filters.update(num=deck_number, int=deck_int, word=deck_word, nums=deck_numbers)
+    env.filters.update(num=deck_number, int=deck_int, word=deck_word, nums=deck_numbers, path=deck_path)
     return env
 
 

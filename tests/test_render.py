@@ -42,6 +42,14 @@ def test_deck_int_and_word():
             deck_word(bad)
 
 
+def test_deck_path():
+    from campaign.render import deck_path
+    assert deck_path("dumps/dump.*.txt") == "dumps/dump.*.txt" and deck_path("plate.stl") == "plate.stl"
+    for bad in ["/etc/passwd", "../x", "a b/c", "*", "d/\nshell ls", "a//b"]:
+        with pytest.raises(SpecError, match="deck path"):
+            deck_path(bad)
+
+
 def test_missing_variable_is_an_error():
     with pytest.raises(SpecError, match="undefined"):
         render("tray.liggghts.j2", {"run_id": "x"})
