@@ -30,22 +30,24 @@ from typing import Any, TextIO
 import numpy as np
 
 from campaign.atomic import write_text
-from campaign.errors import LayoutError, SpecError
+from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import PREDICTIONS, CampaignLayout
-from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, cell_centres,
-                                   rectangle_profile, self_similar_time_s, spread)
+from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, StepLimitError,
+                                   cell_centres, rectangle_profile, self_similar_time_s, spread)
 from postprocess.frictionlaws import ConstantFriction, FrictionLaw
 from postprocess.theory import spreading_coefficient_m_s
 
-__all__ = ["DEFAULT_MU", "MEASURING_WINDOW_PERIODS", "PREDICTION_COLUMNS", "TRACE_COLUMNS", "RunPrediction",
-           "required_shake_time_s", "box_release_transient_s", "predict_box_release", "predict_run",
+__all__ = ["DEFAULT_MU", "MEASURING_WINDOW_PERIODS", "MU_MIN", "MU_MAX", "PREDICTION_COLUMNS", "TRACE_COLUMNS",
+           "RunPrediction", "required_shake_time_s", "box_release_transient_s", "predict_box_release", "predict_run",
            "predict_campaign", "print_prediction_summary"]
 
 #: Assumed basal friction: the dynamic friction coefficient of the paper's Fontainebleau sand.
 DEFAULT_MU = 0.60
 #: The W^3 slope is fitted over at least this many vibration periods after the transient.
 MEASURING_WINDOW_PERIODS = 10
-# File names beside the manifest (campaign.layout does not know them yet).
+#: The assumed friction ``--mu`` must lie in ``[MU_MIN, MU_MAX]`` (dimensionless): the paper's mu stays
+#: within 30% of mu_d = 0.6; a tiny mu makes U, the grid and the step count explode (1e-4: minutes).
+MU_MIN, MU_MAX = 0.05, 2.0
 PREDICTION_COLUMNS = ("run_id", "mu_assumed", "w3_slope_m3_s", "transient_s", "required_shake_s",
                       "planned_shake_s", "enough_shaking")
 TRACE_COLUMNS = ("t_s", "width_m", "height_m")
@@ -152,7 +154,8 @@ def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: flo
         if not prediction.reached_edge:
             return prediction
         half_length *= 1.5
-    raise RuntimeError("the layer keeps reaching the ends of the grid")  # pragma: no cover
+    raise RunError("the continuum layer kept reaching the ends of the grid after 8 enlargements; "
+                   "shorten the prediction or assume a larger friction")  # pragma: no cover
 
 
 @dataclass(frozen=True)
@@ -196,7 +199,12 @@ def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU) -> RunP
     transient = box_release_transient_s(a, f, s, box, mu)
     required = required_shake_time_s(a, f, s, box, mu)
     duration = shake if math.isinf(required) else max(shake, required)
-    model = predict_box_release(a, f, s, box, duration, friction=mu)
+    try:
+        model = predict_box_release(a, f, s, box, duration, friction=mu)
+    except StepLimitError as exc:
+        raise RunError(f"run {run_id}: the continuum prediction with mu = {mu:g} over {duration:.3g} s needs about "
+                       f"{exc.steps_needed:,} time steps (limit {exc.max_steps:,}); assume a larger --mu "
+                       f"(e.g. {DEFAULT_MU:g}) or shorten shake_s; nothing was written") from exc
     slope = 0.0 if math.isinf(transient) else model.w3_slope_m3_s(start_s=transient)
     tray = si.get("tray_length_m")
     return RunPrediction(run_id=run_id, mu_assumed=mu, w3_slope_m3_s=slope, transient_s=transient,
@@ -220,11 +228,15 @@ def _csv(header: tuple[str, ...], rows: list[list[Any]]) -> str:
 def predict_campaign(campaign_dir: Path, mu: float = DEFAULT_MU) -> list[RunPrediction]:
     """Predict every planned run of ``campaign_dir`` and write ``prediction.csv`` and ``predictions/``.
 
-    Raises :class:`~campaign.errors.SpecError` for a ``mu`` outside (0, 10) and
-    :class:`~campaign.errors.LayoutError` if the folder is not a planned campaign.
+    Raises :class:`~campaign.errors.SpecError` for a ``mu`` outside ``[MU_MIN, MU_MAX]``,
+    :class:`~campaign.errors.LayoutError` if the folder is not a planned campaign and
+    :class:`~campaign.errors.RunError` if the continuum model would take too many steps; nothing is
+    written unless every run was predicted.
     """
-    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and 0 < mu < 10):
-        raise SpecError(f"--mu = {mu!r} must be a friction coefficient in (0, 10), e.g. 0.6 (the paper's mu_d)")
+    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and MU_MIN <= mu <= MU_MAX):
+        raise SpecError(f"--mu = {mu!r} is not allowed: the assumed basal friction (dimensionless) must be in "
+                        f"[{MU_MIN:g}, {MU_MAX:g}], since the paper's mu stays within 30% of mu_d = {DEFAULT_MU:g}; "
+                        f"give e.g. --mu {DEFAULT_MU:g}")
     layout = CampaignLayout(campaign_dir).require()
     predictions = []
     for run_id in layout.run_ids():

@@ -35,13 +35,15 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from campaign.errors import RunError
 from postprocess.frictionlaws import ConstantFriction, FrictionLaw
 from postprocess.theory import spreading_coefficient_m_s
 
 __all__ = [
     "SpreadingPrediction", "cell_centres", "rectangle_profile", "roof_profile", "parabola_profile",
     "measured_profile", "second_moment_width", "parabola_fit", "parabola_distance", "stable_time_step_s",
-    "self_similar_time_s", "spread", "transient_time_s", "RECTANGLE_TRANSIENT_TAU", "ROOF_TRANSIENT_TAU",
+    "self_similar_time_s", "spread", "StepLimitError", "transient_time_s", "RECTANGLE_TRANSIENT_TAU",
+    "ROOF_TRANSIENT_TAU",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -323,6 +325,17 @@ def _coefficient_table(friction: float | FrictionLaw, amplitude_m: float, freque
     return heights, spreading_coefficient_m_s(mu, amplitude_m, frequency_hz, g)
 
 
+class StepLimitError(RunError):
+    """:func:`spread` would take more than ``max_steps`` time steps; ``steps_needed`` estimates how many."""
+
+    def __init__(self, max_steps: int, reached_s: float, end_s: float) -> None:
+        self.max_steps, self.reached_s, self.end_s = max_steps, reached_s, end_s
+        self.steps_needed = math.ceil(max_steps * end_s / reached_s) if reached_s > 0 else math.inf
+        super().__init__(f"the continuum model needs about {self.steps_needed:,} time steps to reach "
+                         f"t = {end_s:.3g} s (it reached {reached_s:.3g} s in max_steps = {max_steps:,}); coarsen "
+                         f"the grid (fewer cells), shorten the prediction, use a larger friction, or raise max_steps")
+
+
 def _integrate(h: FloatArray, frames: FloatArray, times: FloatArray, dx: float, table_h: FloatArray,
                table_u: FloatArray, height: HeightArgument, courant: float, stability_control: bool,
                time_step_s: float | None, max_steps: int) -> tuple[int, bool, bool]:
@@ -370,8 +383,7 @@ def _integrate(h: FloatArray, frames: FloatArray, times: FloatArray, dx: float, 
                 if not np.all(np.isfinite(h)):
                     break
             if steps > max_steps:
-                raise RuntimeError(f"more than max_steps={max_steps} time steps; coarsen the grid "
-                                   f"or shorten the prediction")
+                raise StepLimitError(max_steps, t, float(times[-1]))
         if not np.all(np.isfinite(h)):
             break
         frames[k] = h
@@ -411,7 +423,7 @@ def spread(x_m: ArrayLike, initial_height_m: ArrayLike, times_s: ArrayLike, ampl
     time_step_s : float, optional
         Largest time step (s); with stability control, steps above the limit are sub-stepped.
     max_steps : int
-        Refuse (``RuntimeError``) to take more steps than this.
+        Refuse (:class:`StepLimitError`, a ``campaign.errors.RunError``) to take more steps than this.
 
     Returns
     -------

@@ -225,6 +225,18 @@ def test_bad_inputs_are_refused() -> None:
         continuum.spread(x, -h, [0.0], AMPLITUDE_M, FREQUENCY_HZ, MU)
 
 
+def test_the_step_limit_is_a_run_error_saying_how_many_steps_and_what_to_change() -> None:
+    from campaign.errors import RunError
+
+    x = grid(32)
+    h = continuum.rectangle_profile(x, BOX_M, SECTION_M2)
+    with pytest.raises(continuum.StepLimitError, match=r"needs about [\d,]+ time steps to reach t = 1 s \(it reached "
+                       r"[\d.e-]+ s in max_steps = 10\); coarsen the grid .* or raise max_steps") as caught:
+        continuum.spread(x, h, [0.0, 1.0], AMPLITUDE_M, FREQUENCY_HZ, MU, max_steps=10)
+    assert isinstance(caught.value, RunError)
+    assert caught.value.steps_needed > 10 and caught.value.max_steps == 10
+
+
 # --- friction laws --------------------------------------------------------------------------------
 
 def test_friction_laws_of_eqs_10_and_11() -> None:

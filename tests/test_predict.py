@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,7 @@ def test_predict_refuses_a_folder_that_is_not_planned_and_a_bad_mu(tmp_path: Pat
     assert "not a planned campaign" in capsys.readouterr().err
     folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
     assert main(["predict", str(folder), "--mu", "-1"]) == 2
-    assert "--mu = -1.0 must be a friction coefficient" in capsys.readouterr().err
+    assert "--mu = -1.0 is not allowed: the assumed basal friction" in capsys.readouterr().err
     broken = hand_made_campaign(tmp_path / "broken", {"x": {k: v for k, v in DEMO_SI.items() if k != "shake_s"}})
     assert main(["predict", str(broken)]) == 2
     assert "si.shake_s" in capsys.readouterr().err
@@ -137,3 +138,38 @@ def test_predict_after_campaign_plan(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert float(row["planned_shake_s"]) == si["shake_s"]
         assert float(row["required_shake_s"]) == pytest.approx(predict.required_shake_time_s(
             si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"]))
+
+
+@pytest.mark.parametrize("mu", [1e-4, 1e-12, 0.049, 2.01, 5.0, math.nan])
+def test_an_unphysical_mu_is_refused_before_anything_runs(tmp_path: Path, mu: float) -> None:
+    from campaign.errors import SpecError
+
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
+    with pytest.raises(SpecError, match=rf"--mu = {re.escape(repr(mu))} is not allowed: the assumed basal friction "
+                       r"\(dimensionless\) must be in \[0.05, 2\], since the paper's mu stays within 30% of "
+                       r"mu_d = 0.6; give e.g. --mu 0.6"):
+        predict.predict_campaign(folder, mu=mu)
+    assert not (folder / "prediction.csv").exists()
+
+
+def test_the_range_ends_are_allowed(tmp_path: Path) -> None:
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
+    assert predict.predict_campaign(folder, mu=0.05)[0].w3_slope_m3_s > 0
+    assert predict.predict_campaign(folder, mu=2.0)[0].w3_slope_m3_s == 0  # mu >= Gamma: no spreading
+
+
+def test_the_step_limit_is_one_line_exit_1_and_nothing_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    from campaign.errors import RunError
+
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI, "second": DEMO_SI})
+    real_spread = continuum.spread
+    monkeypatch.setattr(predict, "spread", lambda *args, **kw: real_spread(*args, **kw, max_steps=20))
+    with pytest.raises(RunError, match=r"run demo: the continuum prediction with mu = 0.6 over 1 s needs about "
+                       r"[\d,]+ time steps \(limit 20\); assume a larger --mu \(e.g. 0.6\) or shorten shake_s; "
+                       r"nothing was written"):
+        predict.predict_campaign(folder)
+    assert main(["predict", str(folder)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "needs about" in err
+    assert not (folder / "prediction.csv").exists() and not (folder / "predictions").exists()
