@@ -202,10 +202,31 @@ class CampaignLayout:
         return self
 
     def read_manifest(self) -> list[dict[str, str]]:
-        """The manifest rows as dictionaries of strings, in plan order."""
+        """The manifest rows as dictionaries of strings, in plan order.
+
+        Raises :class:`LayoutError` if the header has no ``run_id`` column, or a row has fewer or more
+        cells than the header (a truncated or hand-edited file).
+        """
         self.require()
+        again = (f"it is written by `campaign plan`, so something else changed it: delete it and plan the "
+                 f"campaign again (campaign plan SPEC --out {self.root})")
         with self.manifest.open(newline="", encoding="utf-8") as handle:
-            return list(csv.DictReader(handle))
+            reader = csv.reader(handle)
+            header = next(reader, None)
+            if not header or "run_id" not in header:
+                raise LayoutError(f"{self.manifest}: the header {','.join(header or [])!r} has no run_id "
+                                  f"column; {again}")
+            rows = []
+            for row in reader:
+                if not row:  # a blank line
+                    continue
+                if len(row) != len(header):
+                    raise LayoutError(f"{self.manifest} line {reader.line_num}: {len(row)} cells where the header "
+                                      f"has {len(header)} (the file is truncated or damaged); {again}")
+                rows.append(dict(zip(header, row)))
+        if not rows:
+            raise LayoutError(f"{self.manifest} holds a header but no runs (a plan has at least one); {again}")
+        return rows
 
     def run_ids(self) -> list[str]:
         """Run ids of the current plan, in manifest order."""

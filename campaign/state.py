@@ -103,6 +103,9 @@ def read_state(paths: RunPaths) -> RunState:
     except json.JSONDecodeError as exc:
         raise LayoutError(f"{paths.state} is not valid JSON ({exc}); it is written atomically, so something else "
                           f"wrote it: delete it to mark the run planned again") from exc
+    if not isinstance(obj, dict):
+        raise LayoutError(f"{paths.state} holds a JSON {type(obj).__name__}, not the object of a run's state; it is "
+                          f"written atomically, so something else wrote it: delete it to mark the run planned again")
     if obj.get("state") not in STATES:
         raise LayoutError(f"{paths.state}: state {obj.get('state')!r} is not one of {', '.join(STATES)}; "
                           f"delete the file to mark the run planned again")

@@ -97,3 +97,11 @@ def test_other_host_is_never_judged_stale_from_here():
                      child_pid=os.getpid())
     assert stale_reason(state) is None
     assert not orphan_child_alive(state)
+
+
+@pytest.mark.parametrize("text", ["[]", '["done"]', "3", '"done"', "null"])
+def test_state_that_is_not_a_json_object_is_an_error_that_says_what_to_do(run_paths, text):
+    run_paths.state.write_text(text)
+    with pytest.raises(LayoutError, match=r"state\.json holds a JSON \w+, not the object of a run's state; .*"
+                                          r"delete it to mark the run planned again"):
+        read_state(run_paths)

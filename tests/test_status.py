@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -83,3 +84,38 @@ def test_status_table_and_json_of_a_finished_campaign(finished_campaign, capsys)
 def test_status_of_a_folder_that_is_not_a_campaign(tmp_path, capsys):
     assert main(["status", str(tmp_path)]) == 2
     assert "campaign plan" in capsys.readouterr().err
+
+
+def two_run_manifest(tmp_path) -> CampaignLayout:
+    layout = CampaignLayout(tmp_path / "camp")
+    layout.root.mkdir()
+    layout.manifest.write_text("run_id,n_particles,n_steps\nr0,100,1000\nr1,100,1000\n")
+    return layout
+
+
+@pytest.mark.parametrize("damage, words", [
+    (lambda text: text.replace("run_id", "name"), r"the header 'name,n_particles,n_steps' has no run_id column"),
+    (lambda text: "", r"the header '' has no run_id column"),
+    (lambda text: text[:-8], r"line 3: 2 cells where the header has 3 \(the file is truncated or damaged\)"),
+    (lambda text: text.replace("r1,100,1000", "r1,100,1000,7"), r"line 3: 4 cells where the header has 3"),
+    (lambda text: text.splitlines(keepends=True)[0], r"holds a header but no runs"),
+    (lambda text: text[:4], r"the header 'run_' has no run_id column"),  # cut inside the header
+])
+def test_a_damaged_manifest_is_an_error_that_says_plan_again(tmp_path, capsys, damage, words):
+    layout = two_run_manifest(tmp_path)
+    assert [r["run_id"] for r in layout.read_manifest()] == ["r0", "r1"]
+    layout.manifest.write_text(damage(layout.manifest.read_text()))
+    for command in ("status", "run"):
+        assert main([command, str(layout.root)]) == 2
+        err = capsys.readouterr().err
+        assert re.search(rf"manifest\.csv.*{words}", err), err
+        assert "delete it and plan the campaign again (campaign plan SPEC --out" in err
+
+
+def test_status_names_a_state_file_that_is_not_an_object(tmp_path, capsys):
+    layout = two_run_manifest(tmp_path)
+    for run_id in ("r0", "r1"):
+        layout.run(run_id).root.mkdir(parents=True)
+    layout.run("r1").state.write_text('["done"]')
+    assert main(["status", str(layout.root)]) == 2
+    assert "r1/state.json holds a JSON list" in capsys.readouterr().err
