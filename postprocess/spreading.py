@@ -300,7 +300,8 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, s
     Returns
     -------
     SpreadingResult
-        ``mu_eff`` and its error are NaN unless the flag is ``ok``.
+        ``mu_eff`` and its error are NaN unless the flag is ``ok``; the W^3 slope, its error and R^2
+        are NaN unless at least ``min_frames`` frames were fitted.
     """
     t = np.asarray(t_s, dtype=float)
     w = np.asarray(width_m, dtype=float)
@@ -319,8 +320,9 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, s
         used = finite & (np.arange(t.size) >= start)
         transient_end = float(t[start])
     tu, wu, hu = t[used], w[used], h[used]
-    line = fit_line(tu, wu**3 - w0**3) if tu.size >= 2 else LineFit(math.nan, math.nan, math.nan, math.nan,
-                                                                       math.nan, 0, int(tu.size))
+    # Fewer fitted frames than min_frames give no slope, error or R^2 (two frames would show R^2 = 1).
+    line = fit_line(tu, wu**3 - w0**3) if tu.size >= max(min_frames, 2) else LineFit(
+        math.nan, math.nan, math.nan, math.nan, math.nan, 0, int(tu.size))
     flag, reason = classify(n_frames, int(tu.size), line, drift, min_frames)
     mu = mu_err = math.nan
     if flag == "ok":

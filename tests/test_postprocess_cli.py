@@ -181,6 +181,17 @@ def test_a_real_run_end_to_end(finished_run, tmp_path, capsys):
 
 
 @pytest.mark.liggghts
+def test_a_run_with_too_few_frames_shows_no_slope_and_no_r2(finished_run, tmp_path, capsys):
+    layout = _copy(finished_run, tmp_path)
+    assert main([str(layout.root), "--every", "20"]) == 0
+    row = pd.read_csv(layout.results_table).iloc[0]
+    assert row["flag"] == "too_few_frames" and row["reason"].endswith("frames; at least 6 are needed")
+    assert row["n_frames"] < 6
+    for column in ("w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr"):
+        assert np.isnan(row[column]), column
+
+
+@pytest.mark.liggghts
 def test_unchanged_runs_are_not_read_again(finished_run, tmp_path, capsys):
     layout = _copy(finished_run, tmp_path)
     assert main([str(layout.root)]) == 0

@@ -117,6 +117,26 @@ def test_too_few_frames():
     assert result.reason == "4 frames; at least 6 are needed"
 
 
+@pytest.mark.parametrize("n_frames, flag", [(2, "too_few_frames"), (5, "too_few_frames")])
+def test_too_few_frames_give_no_slope_and_no_r2(n_frames, flag):
+    t = np.linspace(0, 1, n_frames)
+    result = analyse_spreading(t, 0.04 + 0.01 * t, np.full(n_frames, 3e-3), np.zeros(n_frames), S, A, F)
+    assert result.flag == flag and result.reason == f"{n_frames} frames; at least 6 are needed"
+    assert math.isnan(result.w3_slope_m3_s) and math.isnan(result.w3_slope_stderr) and math.isnan(result.line.r2)
+    assert math.isnan(result.mu_eff) and result.n_frames_fitted == n_frames
+
+
+def test_a_transient_leaving_too_few_frames_gives_no_slope():
+    t = np.linspace(0, 1, 20)
+    deviation = np.r_[np.full(16, -0.16), np.zeros(4)]
+    result = analyse_spreading(t, 0.04 + 0.01 * t, np.full(20, 3e-3), deviation, S, A, F)
+    assert result.flag == "transient_only" and result.n_frames_fitted < 6
+    assert math.isnan(result.w3_slope_m3_s) and math.isnan(result.line.r2)
+    six = np.r_[np.full(14, -0.16), np.zeros(6)]
+    fitted = analyse_spreading(t, (0.04**3 + 1e-4 * t) ** (1 / 3), np.full(20, 3e-3), six, S, A, F)
+    assert fitted.n_frames_fitted >= 6 and fitted.w3_slope_m3_s > 0 and fitted.line.r2 > 0.99
+
+
 def test_a_shape_that_never_becomes_a_parabola_is_transient_only():
     t = np.linspace(0, 1, 20)
     deviation = np.r_[np.full(17, -0.16), np.zeros(3)]
