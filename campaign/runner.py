@@ -25,12 +25,12 @@ from filelock import FileLock, Timeout
 
 from campaign import shell
 from campaign.calibrate import write_calibration
-from campaign.errors import LayoutError, RunError, SpecError
+from campaign.errors import RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
-from campaign.state import (DONE, FAILED, RUNNING, START_TIME_TOLERANCE_S, RunState, hostname,
-                            orphan_child_alive, other_host, own_identity, process_started, read_state,
-                            same_process_alive, stale_reason, utc_now, write_state)
+from campaign.state import (DONE, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING, START_TIME_TOLERANCE_S, RunState,
+                            hostname, missing_input, orphan_child_alive, other_host, own_identity, process_started,
+                            read_state, same_process_alive, stale_reason, utc_now, write_state)
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
@@ -121,19 +121,21 @@ def claim_lock(layout: CampaignLayout) -> Iterator[None]:
 
 def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False) -> str | None:
     """Why a finished run is not to be run again, or None: done runs are kept unless ``rerun_done``, failed
-    ones unless ``retry_failed``; an interrupted run was not at fault and is always taken up again."""
+    ones unless ``retry_failed``; a run that was interrupted or could not start for a missing deck was not at
+    fault and is always taken up again (:data:`~campaign.state.RETAKEN_CAUSES`)."""
     if state.state == DONE and not rerun_done:
         return "already done (delete its state.json to run it again)"
-    if state.state == FAILED and not (retry_failed or rerun_done or state.cause == "interrupted"):
+    if state.state == FAILED and not (retry_failed or rerun_done or state.cause in RETAKEN_CAUSES):
         return f"failed before ({state.reason}); pass --retry-failed to run it again"
     return None
 
 
 def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
-           retry_failed: bool, rerun_done: bool) -> tuple[RunState | None, RunState, str]:
-    """Mark the run ``running`` for this process if it is this process's to run.
+           retry_failed: bool, rerun_done: bool, missing: str | None = None) -> tuple[RunState | None, RunState, str]:
+    """Mark the run ``running`` for this process if it is this process's to run; if it is but ``missing``
+    says why it cannot start, mark it ``failed`` (cause ``missing_deck``) instead.
 
-    Returns (new running state or None, the state found, a note on what was decided).
+    Returns (new running or failed state, or None; the state found; a note on what was decided).
     """
     with claim_lock(layout):
         found = read_state(paths)
@@ -150,9 +152,14 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
                 return None, found, f"running in another runner (pid {found.runner_pid})"
             note = f"restarted from the start: {why}"
         pid, started = own_identity()
-        mine = RunState(run_id=paths.run_id, state=RUNNING, attempt=found.attempt + 1, host=hostname(),
-                        runner_pid=pid, runner_started=started, ranks=ranks, command=command,
-                        started_at=utc_now())
+        if missing is not None:  # nothing starts: the attempts stay as they were
+            mine = RunState(run_id=paths.run_id, state=FAILED, attempt=found.attempt, host=hostname(),
+                            runner_pid=pid, runner_started=started, finished_at=utc_now(), cause=MISSING_DECK,
+                            reason=f"not started: {missing}")
+        else:
+            mine = RunState(run_id=paths.run_id, state=RUNNING, attempt=found.attempt + 1, host=hostname(),
+                            runner_pid=pid, runner_started=started, ranks=ranks, command=command,
+                            started_at=utc_now())
         write_state(paths, mine)
     return mine, found, note
 
@@ -316,18 +323,24 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
 
     ``on_start(state)`` is called once LIGGGHTS is started, ``on_step(run_id, step, n_steps)`` whenever a
     new thermo step is read; both from this thread.
-    The final state is in ``state.json`` and in the returned :class:`RunOutcome`.
+    The final state is in ``state.json`` and in the returned :class:`RunOutcome`. A run whose deck or
+    run.json is missing ends ``failed`` with cause ``missing_deck`` without starting; if its whole folder
+    is missing, that state is only returned (there is no folder to write it in).
     """
     paths = layout.run(run_id)
-    if not paths.deck.is_file():
-        raise LayoutError(f"run {run_id}: deck {paths.deck} is missing; plan the campaign again (campaign plan)")
-    n_steps, grains_expected = _run_numbers(paths)
+    missing = missing_input(paths)
+    if missing is not None and not paths.root.is_dir():
+        return RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(), cause=MISSING_DECK,
+                                                 reason=f"not started: {missing}", finished_at=utc_now()))
+    n_steps, grains_expected = _run_numbers(paths) if missing is None else (None, None)
     command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
     mine, found, note = _claim(layout, paths, ranks=ranks, command=command,
-                               retry_failed=retry_failed, rerun_done=rerun_done)
+                               retry_failed=retry_failed, rerun_done=rerun_done, missing=missing)
     if mine is None:
         return RunOutcome(run_id, False, found, note)
     stop_orphan(found)
+    if mine.state == FAILED:  # missing_deck, recorded by _claim
+        return RunOutcome(run_id, True, mine, note)
     stop = stop or StopRequest()
     proc: subprocess.Popen | None = None
     try:

@@ -17,7 +17,8 @@ Schema (``schema`` 1; keys absent when they do not apply)::
     particle_steps_per_core_s               sum(steps x grains) / core_s, start-up included
     exit_code                               LIGGGHTS's exit code (negative: killed by that signal)
     cause, reason, error_line               failed only: a word (error, exit_code, grains_lost, timeout,
-                                            insertion_incomplete, interrupted, incomplete, runner_error), a sentence,
+                                            insertion_incomplete, interrupted, incomplete, runner_error,
+                                            missing_deck), a sentence,
                                             the ERROR line
     grains_expected, grains_lost            run.json's derived.n_particles; grains lost after insertion (thermo)
     warnings                                LIGGGHTS warnings worth a look (fewer insertions, lost atoms)
@@ -41,6 +42,12 @@ from campaign.layout import RunPaths
 SCHEMA = 1
 PLANNED, RUNNING, DONE, FAILED = "planned", "running", "done", "failed"
 STATES = (PLANNED, RUNNING, DONE, FAILED)
+#: what ``campaign status`` shows for a run whose folder is gone (never written: there is no folder to hold it)
+MISSING = "missing"
+#: the cause of a run that could not start because its deck, run.json or whole folder is missing
+MISSING_DECK = "missing_deck"
+#: causes of failed runs that were not at fault, so they are run again without --retry-failed
+RETAKEN_CAUSES = ("interrupted", MISSING_DECK)
 #: Process start times are compared with this tolerance (psutil rounds to clock ticks).
 START_TIME_TOLERANCE_S = 1.0
 
@@ -110,6 +117,17 @@ def read_state(paths: RunPaths) -> RunState:
         raise LayoutError(f"{paths.state}: state {obj.get('state')!r} is not one of {', '.join(STATES)}; "
                           f"delete the file to mark the run planned again")
     return RunState.from_json(obj)
+
+
+def missing_input(paths: RunPaths) -> str | None:
+    """Why the run in ``paths`` cannot start (its folder, deck or run.json is missing), or None."""
+    again = "plan the campaign again (campaign plan SPEC --out DIR)"
+    if not paths.root.is_dir():
+        return f"its folder {paths.root} is missing (with its {paths.deck.name} and {paths.run_json.name}); {again}"
+    gone = [path for path in (paths.deck, paths.run_json) if not path.is_file()]
+    if gone:
+        return f"{' and '.join(str(path) for path in gone)} {'is' if len(gone) == 1 else 'are'} missing; {again}"
+    return None
 
 
 def write_state(paths: RunPaths, state: RunState) -> None:

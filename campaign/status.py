@@ -18,7 +18,8 @@ from campaign.backends.base import SchedulerView
 from campaign.errors import CampaignError
 from campaign.layout import CampaignLayout
 from campaign.progress import ThermoTail, format_seconds
-from campaign.state import DONE, FAILED, PLANNED, RUNNING, RunState, other_host, read_state, stale_reason
+from campaign.state import (DONE, FAILED, MISSING, PLANNED, RUNNING, RunState, missing_input, other_host, read_state,
+                            stale_reason)
 
 #: scheduler states that show through a run's own state when that is not done/failed
 SHOWN_THROUGH = ("queued", "running", "cancelled", "timeout", "failed")
@@ -125,7 +126,12 @@ def scheduler_views(layout: CampaignLayout) -> tuple[dict[str, SchedulerView], l
 
 
 def collect_status(layout: CampaignLayout) -> tuple[list[RunStatus], list[str]]:
-    """Every planned run's status, in manifest order, and notes on views that could not be read."""
+    """Every planned run's status, in manifest order, and notes on views that could not be read.
+
+    A run that has no state of its own and that no scheduler shows, whose folder, deck or run.json is
+    missing, shows ``missing`` with what is missing (a run that tried to start records ``failed`` itself,
+    unless its whole folder is gone).
+    """
     rows = layout.read_manifest()
     own = {row["run_id"]: read_state(layout.run(row["run_id"])) for row in rows}
     views, notes = scheduler_views(layout)
@@ -133,6 +139,10 @@ def collect_status(layout: CampaignLayout) -> tuple[list[RunStatus], list[str]]:
     statuses = []
     for row in rows:
         status = merged[row["run_id"]]
+        if status.state == PLANNED and status.source == "state.json":
+            why = missing_input(layout.run(row["run_id"]))
+            if why is not None:
+                status.state, status.reason = MISSING, why
         try:
             status.n_steps = int(float(row.get("n_steps") or 0)) or None
         except ValueError:

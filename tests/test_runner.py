@@ -9,6 +9,7 @@ import io
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -186,6 +187,48 @@ def test_claim_leaves_done_and_failed_runs_alone_unless_asked(tmp_path):
     assert mine is not None and mine.attempt == 2  # an interrupted run is taken up again without asking
 
 
+def test_claim_takes_a_run_that_could_not_start_for_a_missing_deck_again(tmp_path):
+    layout = planned_folder(tmp_path)
+    paths = layout.run("r0")
+    write_state(paths, RunState(run_id="r0", state=FAILED, attempt=1, cause="missing_deck", reason="no deck"))
+    mine, _, _ = _claim(layout, paths, ranks=1, command=["x"], retry_failed=False, rerun_done=False)
+    assert mine is not None and mine.state == RUNNING and mine.attempt == 2  # planned again: no --retry-failed
+
+
+def test_a_missing_deck_run_json_or_folder_fails_that_run_only(tmp_path, capsys):
+    """No LIGGGHTS starts: every run of this campaign lacks a file (a real run is in the liggghts test)."""
+    layout = planned_folder(tmp_path, n_runs=4)
+    layout.run("r0").deck.unlink()
+    layout.run("r1").run_json.unlink()
+    shutil.rmtree(layout.run("r2").root)
+    write_state(layout.run("r3"), RunState(run_id="r3", state=DONE, attempt=1))
+    layout.run("r3").deck.unlink()  # a done run keeps its state
+    assert main(["run", str(layout.root), "--jobs", "2"]) == 1
+    err = capsys.readouterr()
+    r0, r1 = read_state(layout.run("r0")), read_state(layout.run("r1"))
+    assert (r0.state, r0.cause, r0.attempt) == (FAILED, "missing_deck", 0)
+    assert re.search(r"r0/in\.liggghts is missing; plan the campaign again \(campaign plan SPEC --out DIR\)",
+                     r0.reason)
+    assert (r1.state, r1.cause) == (FAILED, "missing_deck") and "r1/run.json is missing" in r1.reason
+    assert not layout.run("r2").root.exists() and read_state(layout.run("r3")).state == DONE
+    assert "r2 failed: not started: its folder" in err.out + err.err
+    assert main(["status", str(layout.root), "--json"]) == 0
+    shown = {row["run_id"]: row for row in json.loads(capsys.readouterr().out)}
+    assert [shown[r]["state"] for r in ("r0", "r1", "r2", "r3")] == [FAILED, FAILED, "missing", DONE]
+    assert re.search(r"its folder .*r2 is missing .*plan the campaign again", shown["r2"]["reason"])
+    assert shown["r0"]["cause"] == "missing_deck"
+
+
+def test_status_shows_a_planned_run_without_its_deck_as_missing(tmp_path, capsys):
+    layout = planned_folder(tmp_path, n_runs=2)
+    layout.run("r1").deck.unlink()
+    assert main(["status", str(layout.root)]) == 0
+    table = capsys.readouterr().out
+    assert re.search(r"r0\s+planned", table)
+    assert re.search(r"r1\s+missing .*r1/in\.liggghts is missing; plan the campaign again", table)
+    assert "2 runs: 1 missing, 1 planned" in table
+
+
 def test_claim_names_a_run_held_on_another_host(tmp_path):
     layout = planned_folder(tmp_path)
     paths = layout.run("r0")
@@ -336,6 +379,18 @@ def test_two_runners_on_one_folder_never_run_a_run_twice(smoke_campaign):
     found = states(layout).values()
     assert all(s.state == DONE and s.attempt == 1 for s in found)
     assert {s.runner_pid for s in found} == {first.pid, second.pid}  # both worked, none twice
+
+
+@pytest.mark.liggghts
+def test_a_run_without_its_deck_fails_and_the_others_still_run(smoke_campaign):
+    layout = smoke_campaign([0.3, 0.39, 0.5])
+    gone_deck, gone_folder, good = layout.run_ids()
+    layout.run(gone_deck).deck.unlink()
+    shutil.rmtree(layout.run(gone_folder).root)
+    assert main(["run", str(layout.root), "--jobs", "2"]) == 1
+    assert read_state(layout.run(good)).state == DONE
+    failed = read_state(layout.run(gone_deck))
+    assert (failed.state, failed.cause) == (FAILED, "missing_deck") and "in.liggghts is missing" in failed.reason
 
 
 @pytest.mark.liggghts

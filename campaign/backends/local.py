@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 
 from campaign.backends.base import SchedulerView, SubmitOptions
 from campaign.calibrate import write_calibration
+from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
 from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, kept_finished,
                              run_one, select_run_ids, stop_on_signals)
-from campaign.state import DONE, FAILED, RunState, read_state
+from campaign.state import DONE, FAILED, RunState, hostname, read_state, utc_now
 
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
@@ -127,7 +128,9 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
 
     Done runs are left alone, failed ones too unless ``retry_failed`` (interrupted runs are always
     taken up again), and runs that another live runner holds are skipped. SIGINT/SIGTERM stop every
-    run of this call cleanly (they end ``failed``, cause ``interrupted``). Writes calibration.json.
+    run of this call cleanly (they end ``failed``, cause ``interrupted``). A run whose files are missing
+    or damaged fails on its own (cause ``missing_deck``, or ``runner_error`` naming the file) and the
+    others go on. Writes calibration.json.
     """
     check_run_options(jobs=jobs, ranks=ranks, timeout_s=timeout_s)
     layout.require()
@@ -156,11 +159,16 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
                     run_id = queue.popleft()
                 except IndexError:
                     return
-                outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
-                                  stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
+                try:
+                    outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
+                                      stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
+                except LayoutError as exc:  # a damaged file of this run only: it fails, the others go on
+                    outcome = RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(),
+                                                                cause="runner_error", reason=str(exc),
+                                                                finished_at=utc_now()))
                 result.outcomes.append(outcome)
                 watch.finished(outcome)
-        except BaseException as exc:  # run_one recorded it in the run's state; stop the other runs too
+        except BaseException as exc:  # a bug: run_one recorded it in the run's state; stop the other runs too
             errors.append(exc)
             stop.set(f"stopped because another run raised {exc!r}")
         finally:
