@@ -24,7 +24,8 @@
         dumps/dump.<step>.txt   text dumps of the shaking phase
       results/
         runs.csv           one row per processed run
-        <run_id>/...       per-run results of postprocess
+        <run_id>/          per-run results of postprocess (ResultPaths):
+          spreading.csv, local_friction.csv, profiles.csv, summary.json
 """
 from __future__ import annotations
 
@@ -115,6 +116,33 @@ class RunPaths:
 
 
 @dataclass(frozen=True)
+class ResultPaths:
+    """Result files of one run (``results/<run_id>/``) or of one ``postprocess profiles --out`` folder."""
+
+    root: Path
+
+    @property
+    def spreading(self) -> Path:
+        """Per-frame W, H, S and fit residuals."""
+        return self.root / "spreading.csv"
+
+    @property
+    def local_friction(self) -> Path:
+        """Local mu(t) against H(t) from sliding windows."""
+        return self.root / "local_friction.csv"
+
+    @property
+    def summary(self) -> Path:
+        """The run's row of runs.csv, details and the dumps' fingerprint."""
+        return self.root / "summary.json"
+
+    @property
+    def profiles(self) -> Path:
+        """h(x, t) as ``t_s, x_m, h_m`` (what ``postprocess profiles`` reads)."""
+        return self.root / "profiles.csv"
+
+
+@dataclass(frozen=True)
 class CampaignLayout:
     """Paths of a campaign folder; ``CampaignLayout(DIR)``."""
 
@@ -189,6 +217,10 @@ class CampaignLayout:
 
     def results_for(self, run_id: str) -> Path:
         return self.results_dir / run_id
+
+    def results_for_run(self, run_id: str) -> ResultPaths:
+        """The result files of one run (see :class:`ResultPaths`)."""
+        return ResultPaths(self.results_for(run_id))
 
     @property
     def results_table(self) -> Path:

@@ -9,13 +9,13 @@ on stderr naming what is wrong and what to do).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from campaign.pipes import reader_went_away
 from campaign.errors import CampaignError
+from campaign.layout import CampaignLayout
 from postprocess.profiles import BIN_WIDTH_DIAMETERS
 
 
@@ -90,18 +90,13 @@ class _Progress:
 def _run_campaign(args: argparse.Namespace) -> int:
     from postprocess.pipeline import process_campaign
 
-    if not (math.isfinite(args.bin_width_d) and args.bin_width_d >= 1.0):
-        raise _UsageError(f"--bin-width-d {args.bin_width_d:g} is not allowed; it must be >= 1 grain diameter "
-                          f"(a bin must hold a whole grain); the default is {BIN_WIDTH_DIAMETERS:g}")
-    if args.every < 1:
-        raise _UsageError(f"--every {args.every} is not allowed; it must be a whole number >= 1")
     result = process_campaign(args.dir, include_unfinished=args.include_unfinished, force=args.force,
                               bin_width_d=args.bin_width_d, every=args.every, progress=_Progress())
     if not len(result.table):
         print(f"postprocess: no run of {args.dir} is done yet; run `campaign run {args.dir}` first "
               f"(or pass --include-unfinished)")
     else:
-        print(f"wrote {Path(args.dir) / 'results' / 'runs.csv'} ({len(result.processed)} read, "
+        print(f"wrote {CampaignLayout(args.dir).results_table} ({len(result.processed)} read, "
               f"{len(result.reused)} unchanged)")
     return 0
 

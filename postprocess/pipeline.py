@@ -35,7 +35,8 @@ import pandas as pd
 
 from campaign import atomic
 from campaign.errors import LayoutError, ReadError, SpecError
-from campaign.layout import CampaignLayout, RunPaths
+from campaign.layout import CampaignLayout, ResultPaths, RunPaths
+from campaign.parameters import BY_KEY
 from campaign.state import DONE, read_state
 from postprocess.dumps import TruncatedFrameWarning, iter_frames
 from postprocess.fits import fit_parabola, shape_deviation, width_from_variance
@@ -57,6 +58,37 @@ SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", 
                      "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
 
 Progress = Callable[[str], None]
+#: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.parameters.
+PROFILE_OPTIONS = (("--amplitude-mm", "amplitude_mm"), ("--frequency-hz", "frequency_hz"),
+                   ("--grain-diameter-um", "grain_diameter_um"))
+
+
+def _shown(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else repr(value)
+
+
+def check_frame_options(bin_width_d: Any, every: Any) -> None:
+    """Raise :class:`SpecError` unless ``bin_width_d >= 1`` (grain diameters) and ``every`` is a whole number >= 1."""
+    if not (isinstance(bin_width_d, (int, float, np.number)) and not isinstance(bin_width_d, bool)
+            and math.isfinite(bin_width_d) and bin_width_d >= 1.0):
+        raise SpecError(f"--bin-width-d {_shown(bin_width_d)} is not allowed; it must be >= 1 grain diameter "
+                        f"(a bin must hold a whole grain); the default is {BIN_WIDTH_DIAMETERS:g}")
+    if not (isinstance(every, (int, np.integer)) and not isinstance(every, bool) and every >= 1):
+        raise SpecError(f"--every {_shown(every)} is not allowed; it must be a whole number >= 1 (read every N-th "
+                        f"frame); the default is 1")
+
+
+def check_profile_options(amplitude_m: float, frequency_hz: float, grain_diameter_m: float) -> None:
+    """Raise :class:`SpecError` naming the option as typed (``--amplitude-mm -1``) and its range in its unit."""
+    for (option, key), value_si in zip(PROFILE_OPTIONS, (amplitude_m, frequency_hz, grain_diameter_m)):
+        param = BY_KEY[key]
+        value = float(value_si) / param.to_si
+        below = param.low is not None and (value <= param.low if param.low_open else value < param.low)
+        above = param.high is not None and (value >= param.high if param.high_open else value > param.high)
+        if not math.isfinite(value) or below or above:
+            why = f" ({param.why_range})" if param.why_range else ""
+            raise SpecError(f"{option} {value:g} is not allowed: allowed {param.range_text().replace(key, option)}"
+                            f"{why}; e.g. {option} {param.default:g}")
 
 
 def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) -> str:
@@ -173,21 +205,27 @@ def write_csv(path: Path, frame: pd.DataFrame) -> None:
 
 def write_spreading_outputs(out: Path, frames: pd.DataFrame, result: SpreadingResult) -> None:
     """spreading.csv and local_friction.csv of one run (or one measured series) into ``out``."""
-    write_csv(out / "spreading.csv", frames)
+    paths = ResultPaths(out)
+    write_csv(paths.spreading, frames)
     local = pd.DataFrame({"t_s": result.local.t_s, "height_m": result.local.height_m, "mu": result.local.mu,
                           "slope_m3_s": result.local.slope_m3_s})
-    write_csv(out / "local_friction.csv", local)
+    write_csv(paths.local_friction, local)
 
 
 def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                 force: bool = False, progress: Progress | None = None) -> tuple[dict[str, Any], bool]:
-    """Process one run (or reuse its results); return its row and whether it was read again."""
+    """Process one run (or reuse its results); return its row and whether it was read again.
+
+    Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1.
+    """
+    check_frame_options(bin_width_d, every)
     paths = layout.run(run_id)
-    out = layout.results_for(run_id)
+    results = layout.results_for_run(run_id)
+    out = results.root
     files = paths.dump_files()
     options = {"bin_width_d": bin_width_d, "every": every}
     fingerprint = _fingerprint(paths, files, options)
-    summary_path = out / "summary.json"
+    summary_path = results.summary
     if not force and summary_path.is_file():
         try:
             old = json.loads(summary_path.read_text(encoding="utf-8"))
@@ -210,7 +248,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     write_spreading_outputs(out, frames, result)
     profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
         columns=["t_s", "x_m", "h_m"])
-    write_csv(out / "profiles.csv", profiles)
+    write_csv(results.profiles, profiles)
     details = {"packing_note": table.packing_note, "block_length_frames": result.line.block_length,
                "w3_slope_stderr_ols": result.line.slope_stderr_ols,
                "w3_slope_stderr_bootstrap": result.line.slope_stderr_bootstrap, "w0_m": result.w0_m,
@@ -237,7 +275,12 @@ def _plain_progress(message: str) -> None:
 def process_campaign(directory: Path, *, include_unfinished: bool = False, force: bool = False,
                      bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                      progress: Progress | None = _plain_progress) -> CampaignResult:
-    """Process every finished run of the campaign in ``directory`` and write results/runs.csv."""
+    """Process every finished run of the campaign in ``directory`` and write results/runs.csv.
+
+    Raises :class:`SpecError` for bad ``bin_width_d`` or ``every`` (see :func:`check_frame_options`)
+    before anything is read.
+    """
+    check_frame_options(bin_width_d, every)
     layout = CampaignLayout(Path(directory))
     if not layout.root.is_dir():
         raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
@@ -277,10 +320,7 @@ def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, ou
     """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
     from postprocess.measured import analyse_measured, read_profiles_csv
 
-    for name, value, unit in (("amplitude", amplitude_m, "m"), ("frequency", frequency_hz, "Hz"),
-                              ("grain diameter", grain_diameter_m, "m")):
-        if not (math.isfinite(value) and value > 0):
-            raise SpecError(f"{name} = {value!r} {unit} is not allowed; it must be a positive number")
+    check_profile_options(amplitude_m, frequency_hz, grain_diameter_m)
     table = read_profiles_csv(csv_path)
     measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
     series, result = measured.series, measured.spreading
@@ -310,5 +350,5 @@ def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, ou
                "height_law": measured.height_law.as_dict(), "height_law_free": measured.height_law_free.as_dict(),
                "analysis_version": ANALYSIS_VERSION}
     summary = _jsonable(summary)
-    atomic.write_json(out / "summary.json", summary)
+    atomic.write_json(ResultPaths(out).summary, summary)
     return summary

@@ -99,11 +99,36 @@ def test_a_missing_profiles_file(tmp_path, capsys):
     assert "none.csv does not exist; give a CSV with columns t_s, x_m, h_m" in capsys.readouterr().err
 
 
-def test_a_negative_amplitude(measured_csv, tmp_path, capsys):
+@pytest.mark.parametrize("option, value, message", [
+    ("--amplitude-mm", "-1", r"--amplitude-mm -1 is not allowed: allowed 0 < --amplitude-mm <= 5 mm \(the paper "
+                             r"reaches 1 mm; .*\); e.g. --amplitude-mm 0.39"),
+    ("--amplitude-mm", "-0.3", r"--amplitude-mm -0.3 is not allowed: allowed 0 < --amplitude-mm <= 5 mm"),
+    ("--amplitude-mm", "nan", r"--amplitude-mm nan is not allowed: allowed 0 < --amplitude-mm <= 5 mm"),
+    ("--frequency-hz", "0", r"--frequency-hz 0 is not allowed: allowed 1 <= --frequency-hz <= 200 Hz; "
+                            r"e.g. --frequency-hz 28"),
+    ("--grain-diameter-um", "-300", r"--grain-diameter-um -300 is not allowed: allowed 10 <= --grain-diameter-um "
+                                    r"<= 10000 um; e.g. --grain-diameter-um 300"),
+])
+def test_bad_profiles_options_name_the_option_as_typed(measured_csv, tmp_path, capsys, option, value, message):
     args = profiles_args(measured_csv, tmp_path / "out")
-    args[args.index("--amplitude-mm") + 1] = "-0.3"
+    if option in args:
+        args[args.index(option) + 1] = value
+    else:
+        args += [option, value]
     assert main(args) == 2
-    assert "amplitude = -0.0003 m is not allowed; it must be a positive number" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert re.search(message, err), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_library_checks_the_profiles_options_too(measured_csv, tmp_path):
+    from campaign.errors import SpecError
+    from postprocess.pipeline import process_profiles
+
+    with pytest.raises(SpecError, match=r"--amplitude-mm -1 is not allowed: allowed 0 < --amplitude-mm <= 5 mm"):
+        process_profiles(measured_csv, -1e-3, F_HZ, tmp_path / "out")
+    with pytest.raises(SpecError, match=r"--frequency-hz 500 is not allowed: allowed 1 <= --frequency-hz <= 200 Hz"):
+        process_profiles(measured_csv, A_MM * 1e-3, 500.0, tmp_path / "out")
 
 
 def test_a_missing_option(measured_csv, capsys):
@@ -128,6 +153,33 @@ def test_a_folder_that_is_not_a_campaign(tmp_path, capsys):
 def test_bad_options(tmp_path, capsys, args, message):
     assert main([str(tmp_path), *args]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"bin_width_d": 0.5}, r"--bin-width-d 0.5 is not allowed; it must be >= 1 grain diameter \(a bin must hold a "
+                           r"whole grain\); the default is 2"),
+    ({"bin_width_d": float("inf")}, r"--bin-width-d inf is not allowed; it must be >= 1 grain diameter"),
+    ({"every": 0}, r"--every 0 is not allowed; it must be a whole number >= 1 \(read every N-th frame\); "
+                   r"the default is 1"),
+    ({"every": 2.5}, r"--every 2.5 is not allowed; it must be a whole number >= 1"),
+])
+def test_the_library_checks_bin_width_and_every(tmp_path, options, message):
+    from campaign.errors import SpecError
+    from postprocess.pipeline import process_campaign, process_run
+
+    with pytest.raises(SpecError, match=message):
+        process_campaign(tmp_path, progress=None, **options)
+    with pytest.raises(SpecError, match=message):
+        process_run(CampaignLayout(tmp_path), "any", **options)
+
+
+def test_the_layout_names_the_result_files(tmp_path):
+    layout = CampaignLayout(tmp_path)
+    results = layout.results_for_run("r1")
+    assert results.root == layout.results_for("r1") == tmp_path / "results" / "r1"
+    assert [p.name for p in (results.spreading, results.local_friction, results.summary, results.profiles)] == [
+        "spreading.csv", "local_friction.csv", "summary.json", "profiles.csv"]
+    assert layout.results_table == tmp_path / "results" / "runs.csv"
 
 
 # --- a real run, end to end ----------------------------------------------------------------------------
