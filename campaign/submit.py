@@ -170,11 +170,18 @@ def utc_now() -> str:
 
 # --- which runs to submit ----------------------------------------------------------------------------
 
-def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: bool) -> list[str]:
-    """The runs a submission takes: ``planned`` ones, or with ``only_failed`` the failed, cancelled
-    and timed-out ones. Never a done, running or queued run."""
-    wanted = RETRYABLE if only_failed else ("planned",)
-    return [r for r in run_ids if states.get(r, "planned") in wanted]
+def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: bool,
+                causes: Mapping[str, str | None] | None = None) -> list[str]:
+    """The runs a submission takes: ``planned`` ones and the ``failed`` ones whose own ``causes`` say they
+    were not at fault (``interrupted``, ``missing_deck``: the rule of a local ``campaign run``,
+    :data:`campaign.state.RETAKEN_CAUSES`), or with ``only_failed`` the failed, cancelled and timed-out
+    ones. Never a done, running or queued run."""
+    from campaign.state import RETAKEN_CAUSES
+    if only_failed:
+        return [r for r in run_ids if states.get(r, "planned") in RETRYABLE]
+    causes = causes or {}
+    return [r for r in run_ids if states.get(r, "planned") == "planned"
+            or states.get(r) == "failed" and causes.get(r) in RETAKEN_CAUSES]
 
 
 def campaign_rows(layout: CampaignLayout, backend: Backend | None) -> dict[str, Any]:
@@ -279,7 +286,8 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
         with nullcontext() if dry_run else FileLock(str(layout.scheduler_lock)).acquire(timeout=60):
             rows = campaign_rows(layout, backend if backend.is_present() else None)
             states = {r: row.state for r, row in rows.items()}
-            run_ids = select_runs(list(states), states, only_failed)
+            run_ids = select_runs(list(states), states, only_failed,
+                                  {r: row.own.cause if row.own is not None else None for r, row in rows.items()})
             counts = dict(Counter(states.values()))
             if not run_ids:
                 return SubmitResult("", [], "", None, counts, dry_run, name)

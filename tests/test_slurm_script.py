@@ -165,11 +165,30 @@ def test_task_indices_refuse_runs_outside_the_manifest(tmp_path):
         SlurmBackend(command=["c"]).render(layout, ["not-a-run"], SubmitOptions())
 
 
-@pytest.mark.parametrize("only_failed, picked", [(False, ["p1", "p2"]), (True, ["f", "c", "t"])])
+@pytest.mark.parametrize("only_failed, picked", [(False, ["p1", "fi", "fm", "p2"]),
+                                                 (True, ["f", "fi", "fm", "c", "t", "ci"])])
 def test_select_runs(only_failed, picked):
-    states = {"d": "done", "p1": "planned", "r": "running", "q": "queued", "f": "failed", "c": "cancelled",
-              "t": "timeout", "p2": "planned"}
-    assert select_runs(list(states), states, only_failed) == picked
+    """A plain submit takes the planned runs and, as a local `campaign run` does, the failed runs that were
+    interrupted or lacked their deck (not at fault); never one the scheduler shows cancelled or timed out."""
+    states = {"d": "done", "p1": "planned", "r": "running", "q": "queued", "f": "failed", "fi": "failed",
+              "fm": "failed", "c": "cancelled", "t": "timeout", "ci": "cancelled", "qi": "queued", "p2": "planned"}
+    causes = {"f": "error", "fi": "interrupted", "fm": "missing_deck", "ci": "interrupted", "qi": "interrupted"}
+    assert select_runs(list(states), states, only_failed, causes) == picked
+    assert select_runs(list(states), states, only_failed) == [r for r in picked if only_failed or r[0] == "p"]
+
+
+def test_select_runs_a_plain_submit_takes_interrupted_runs_again(tmp_path, capsys, monkeypatch):
+    from campaign.state import RunState, write_state
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    layout = fake_campaign(tmp_path / "camp")
+    for run_id, state in zip(RUN_IDS[:3], [RunState(RUN_IDS[0], "done"),
+                                           RunState(RUN_IDS[1], "failed", cause="interrupted", reason="SIGTERM"),
+                                           RunState(RUN_IDS[2], "failed", cause="error", reason="bad deck")]):
+        layout.run(run_id).root.mkdir(parents=True)
+        write_state(layout.run(run_id), state)
+    assert main(["submit", str(layout.root), "--dry-run"]) == 0
+    out, err = capsys.readouterr()
+    assert "#SBATCH --array=1,3\n" in out and "dry run: 2 run(s) would be submitted" in err
 
 
 def test_dry_run_prints_the_script_and_writes_nothing(tmp_path, capsys, monkeypatch):
