@@ -323,7 +323,11 @@ def test_two_jobs_run_in_parallel_and_broken_decks_fail_with_a_reason(finished_c
     assert (exploding.state, exploding.cause) == (FAILED, "grains_lost")
     assert exploding.grains_lost > 0 and "timestep is probably too large" in exploding.reason
     good, good2 = by_id[roles["good"]], by_id[roles["good2"]]
-    assert good.child_started < good2.child_started < good.child_started + good.wall_s  # they overlapped
+    # two at a time: run one after the other, the four would span at least the sum of their times (each run's
+    # time is within its worker's busy time); which runs overlapped is up to the machine's load
+    starts = [s.child_started for s in by_id.values()]
+    ends = [s.child_started + s.wall_s for s in by_id.values()]
+    assert max(ends) - min(starts) < sum(s.wall_s for s in by_id.values()) - 0.5
     assert no_temporary_files(layout)
     calibration = json.loads(layout.calibration.read_text())
     assert calibration["count"] == 2 and sorted(calibration["runs"]) == sorted([roles["good"], roles["good2"]])
@@ -336,18 +340,31 @@ def test_kill_9_of_the_runner_then_resume_repeats_no_finished_run(smoke_campaign
     layout = smoke_campaign([0.3, 0.39, 0.5, 0.6])
     runner = start_runner(layout, "--jobs", "2")
 
-    def one_done_one_started() -> bool:
+    def one_done_one_fresh() -> bool:
+        """A done run, and one whose LIGGGHTS started after that ended (most of its ~3 s still ahead)."""
         found = states(layout).values()
-        return any(s.state == DONE for s in found) and any(s.state == RUNNING and s.child_pid for s in found)
+        ends = [s.child_started + s.wall_s for s in found if s.state == DONE]
+        return bool(ends) and any(s.state == RUNNING and s.child_pid and s.child_started > min(ends) - 0.5
+                                  for s in found)
 
-    wait_until(one_done_one_started, "a done run and a started one")
+    while True:  # stopped, the runner writes no state: what is seen now is what it is killed with
+        wait_until(one_done_one_fresh, "a done run and a freshly started one")
+        runner.send_signal(signal.SIGSTOP)
+        if one_done_one_fresh():
+            break
+        runner.send_signal(signal.SIGCONT)
     runner.kill()
     runner.wait()
+    killed_at = time.time()
     before = states(layout)
     done_bytes = {rid: layout.run(rid).state.read_bytes() for rid, s in before.items() if s.state == DONE}
     killed = [s for s in before.values() if s.state == RUNNING]
     assert killed and all(s.runner_pid == runner.pid for s in killed)
-    assert any(session_alive(s.child_pid) for s in killed if s.child_pid)  # LIGGGHTS outlives its runner
+
+    def outlived_its_runner(s: RunState) -> bool:  # still running, or wrote its screen after the runner died
+        return bool(session_alive(s.child_pid)) or layout.run(s.run_id).screen.stat().st_mtime > killed_at
+
+    assert any(outlived_its_runner(s) for s in killed if s.child_pid)  # LIGGGHTS outlives its runner
     done_marker = layout.run(next(iter(done_bytes))).dumps / "kept.txt"
     done_marker.write_text("a finished run's file")
     for s in killed:
@@ -374,11 +391,45 @@ def test_kill_9_of_the_runner_then_resume_repeats_no_finished_run(smoke_campaign
 @pytest.mark.liggghts
 def test_two_runners_on_one_folder_never_run_a_run_twice(smoke_campaign):
     layout = smoke_campaign([0.3, 0.39, 0.5, 0.6])
-    first, second = start_runner(layout, "--jobs", "1"), start_runner(layout, "--jobs", "1")
-    assert first.wait(timeout=300) == 0 and second.wait(timeout=300) == 0
+    runners = {proc.pid: proc for proc in (start_runner(layout, "--jobs", "1"), start_runner(layout, "--jobs", "1"))}
+
+    def started(pid: int | None = None) -> list[RunState]:
+        """Runs whose LIGGGHTS was started (by runner ``pid``), earliest first."""
+        found = [s for s in states(layout).values() if s.child_pid and (pid is None or s.runner_pid == pid)]
+        return sorted(found, key=lambda s: s.child_started)
+
+    held: list[RunState] = []
+
+    def hold_the_runner_of_a_running_run() -> bool:
+        going = [s for s in started() if s.state == RUNNING]
+        if not going:
+            return False
+        runner = runners[going[0].runner_pid]
+        runner.send_signal(signal.SIGSTOP)
+        if read_state(layout.run(going[0].run_id)) == going[0]:  # still running, past its claim: holds no lock
+            held.append(going[0])
+            return True
+        runner.send_signal(signal.SIGCONT)
+        return False
+
+    # Both start at once and race for the claims. So that both surely work at the same time, however the
+    # machine's load orders them, the runner of the first running LIGGGHTS is held (SIGSTOP: only its state
+    # writes stop, its LIGGGHTS runs on) while that run is marked running, until the other has started a run.
+    wait_until(hold_the_runner_of_a_running_run, "a runner to start LIGGGHTS")
+    (held_run,) = held
+    held_pid = held_run.runner_pid
+    (other,) = set(runners) - {held_pid}
+    try:
+        wait_until(lambda: any(s.child_started > held_run.child_started for s in started(other)),
+                   "the other runner to start a run while the first holds one")
+    finally:
+        runners[held_pid].send_signal(signal.SIGCONT)
+    assert all(proc.wait(timeout=300) == 0 for proc in runners.values())
     found = states(layout).values()
-    assert all(s.state == DONE and s.attempt == 1 for s in found)
-    assert {s.runner_pid for s in found} == {first.pid, second.pid}  # both worked, none twice
+    assert all(s.state == DONE and s.attempt == 1 for s in found)  # none twice
+    assert {s.runner_pid for s in found} == set(runners)  # both worked
+    held_end = held_run.child_started + read_state(layout.run(held_run.run_id)).wall_s
+    assert any(held_run.child_started < s.child_started < held_end for s in started(other))  # at the same time
 
 
 @pytest.mark.liggghts
