@@ -23,7 +23,7 @@ from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, to_si
 from campaign.shell import liggghts_version
-from campaign.errors import SpecError
+from campaign.errors import LayoutError, SpecError
 from campaign.spec import Spec, load_spec, run_parameter_hash
 from campaign.state import read_state
 
@@ -127,7 +127,11 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     runs = build_runs(spec, spec_sha=spec.sha256(), ligg_version=liggghts_version(),
                       throughput=measured_throughput(layout))
     summary = PlanSummary(out_dir=Path(out_dir), runs=runs)
-    old_ids = set(layout.run_ids()) if layout.manifest.is_file() else set()
+    try:
+        old_ids = set(layout.run_ids()) if layout.manifest.is_file() else set()
+    except LayoutError as exc:  # a damaged manifest: the plan about to be written replaces it
+        old_ids = set()
+        summary.warnings.append(f"the old manifest could not be read ({exc}); it is replaced by this plan")
     for run in runs:
         summary.warnings += [f"{run.run_id}: {w}" for w in run.scene.warnings]
     # Everything is valid: write.

@@ -159,3 +159,15 @@ def test_a_queued_task_runs_its_own_run_after_a_replan_moved_rows(tmp_path):
     with pytest.raises(SpecError, match="no longer in the plan .* nothing was run; submit again"):
         expected_run(layout, 1, "a9mm_gone")
     assert main(["run", str(out), "--task-index", "1", "--expect-run-id", "a9mm_gone"]) == 2
+
+
+def test_planning_again_replaces_a_damaged_manifest(tmp_path, capsys):
+    spec = write_spec(tmp_path, PAPER_GRID, preset="smoke")
+    out = tmp_path / "camp"
+    main(["plan", str(spec), "--out", str(out)])
+    good = (out / "manifest.csv").read_bytes()
+    (out / "manifest.csv").write_text("foo\nbar\n")
+    capsys.readouterr()
+    assert main(["plan", str(spec), "--out", str(out)]) == 0
+    assert "the old manifest could not be read" in capsys.readouterr().err
+    assert (out / "manifest.csv").read_bytes() == good
