@@ -23,7 +23,6 @@ from collections import Counter
 from collections.abc import Iterable, Mapping
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Protocol
@@ -35,6 +34,7 @@ from campaign import __version__, atomic
 from campaign.backends.base import Backend, SubmitOptions
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout
+from campaign.state import utc_now
 from campaign.templates import templates_root
 
 SCHEMA = 1
@@ -162,10 +162,6 @@ def record_submission(layout: CampaignLayout, submission: Submission) -> None:
 
 def next_submission_number(layout: CampaignLayout) -> int:
     return max((s.number for s in read_submissions(layout)), default=0) + 1
-
-
-def utc_now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
 # --- which runs to submit ----------------------------------------------------------------------------
