@@ -17,11 +17,12 @@ DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt.gz:liggghts-doc /usr/lib/x
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: deps debs venv test demo clean help
+.PHONY: deps debs venv test demo bench clean help
 
 help:
 	@echo "make demo   - install what is missing, run the demo campaign, print where the report is"
 	@echo "make test   - install what is missing, run the test suite"
+	@echo "make bench  - the benchmarks in bench/ (each prints ratios against a baseline run beside it)"
 
 deps: debs venv
 
@@ -57,6 +58,11 @@ demo: deps
 	@echo "demo campaign: $(abspath $(DEMO_DIR))"
 	@echo "report: $(abspath $(DEMO_DIR))/results/runs.csv (mu_eff per run, with error bar and flag;"
 	@echo "        per-run W(t), H(t) and local mu(H) in $(abspath $(DEMO_DIR))/results/<run_id>/)"
+
+bench: deps
+	$(BIN)/python bench/theory.py
+	$(BIN)/python bench/dump_read.py
+	$(BIN)/python bench/run_overhead.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info
