@@ -62,6 +62,7 @@ demo: deps
 bench: deps
 	$(BIN)/python bench/theory.py
 	$(BIN)/python bench/dump_read.py
+	$(BIN)/python bench/dump_read.py --gzip
 	$(BIN)/python bench/run_overhead.py
 
 clean:
