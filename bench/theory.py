@@ -24,9 +24,9 @@ from collections.abc import Callable
 import numpy as np
 
 from campaign.predict import predict_box_release
-from postprocess.continuum import SpreadingPrediction
-from postprocess.slider import measure_beta
-from postprocess.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
+from physics.continuum import SpreadingPrediction
+from physics.slider import measure_beta
+from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
 
 
 

@@ -1,7 +1,7 @@
 """``campaign predict DIR``: the continuum model's W(t) and W^3 slope for every planned run.
 
 For each run of the manifest, the layer of section ``S`` is released from the confining box of
-width ``L`` (a rectangle) and spread by the continuum model (:mod:`postprocess.continuum`) with an
+width ``L`` (a rectangle) and spread by the continuum model (:mod:`physics.continuum`) with an
 assumed basal friction (default ``mu_d = 0.60``, the paper's sand). Written beside the manifest:
 
 * ``DIR/prediction.csv``: one row per run: ``run_id, mu_assumed, w3_slope_m3_s, transient_s,
@@ -11,10 +11,10 @@ assumed basal friction (default ``mu_d = 0.60``, the paper's sand). Written besi
   shows when the spreading law would have been measurable.
 
 How long to shake (:func:`required_shake_time_s`): the rectangle needs ``1.4 tau`` to come within 5%
-of the parabola (``tau = L^3/(72 S U)``, see :data:`postprocess.continuum.RECTANGLE_TRANSIENT_TAU`);
+of the parabola (``tau = L^3/(72 S U)``, see :data:`physics.continuum.RECTANGLE_TRANSIENT_TAU`);
 then the W^3 slope needs a window to be fitted over: ``tau`` (``W^3`` grows by ``L^3`` in it) and at
 least :data:`MEASURING_WINDOW_PERIODS` vibration periods, whichever is longer. ``w3_slope_m3_s`` is
-fitted to the model's W^3 over that window, and equals Eq. (9) to about 1e-3. A run whose ``mu`` is
+fitted to the model's W^3 over that window, and equals Eq. (8) to about 1e-3. A run whose ``mu`` is
 at or above ``Gamma`` does not spread: slope 0, transient and required time ``inf``.
 """
 from __future__ import annotations
@@ -32,10 +32,13 @@ import numpy as np
 from campaign.atomic import write_text
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import PREDICTIONS, CampaignLayout
-from postprocess.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, StepLimitError,
-                                   cell_centres, rectangle_profile, self_similar_time_s, spread)
-from postprocess.frictionlaws import ConstantFriction, FrictionLaw
-from postprocess.theory import spreading_coefficient_m_s
+from physics.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, rectangle_profile,
+                               self_similar_time_s, spread)
+from physics.errors import StepLimitError
+from physics.frictionlaws import ConstantFriction, FrictionLaw
+from physics.grid import cell_centres
+from physics.measures import width_from_variance
+from physics.theory import spreading_coefficient_m_s
 
 __all__ = ["DEFAULT_MU", "MEASURING_WINDOW_PERIODS", "MU_MIN", "MU_MAX", "PREDICTION_COLUMNS", "TRACE_COLUMNS",
            "RunPrediction", "required_shake_time_s", "box_release_transient_s", "predict_box_release", "predict_run",
@@ -127,7 +130,7 @@ def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: flo
     duration_s : float
         Shaking time to predict (s).
     friction, height, g :
-        As in :func:`postprocess.continuum.spread`.
+        As in :func:`physics.continuum.spread`.
     cells_across_box : int
         Resolution: cells across the initial rectangle (64 gives W^3 slopes to about 1e-4).
     frames : int
@@ -143,7 +146,8 @@ def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: flo
     h0 = section_m2 / box_width_m
     u_max = float(np.max(spreading_coefficient_m_s(law(np.linspace(0.0, h0, 257)), amplitude_m,
                                                    frequency_hz, g)))
-    width_end = ((math.sqrt(20 / 12) * box_width_m) ** 3 + 72 * section_m2 * u_max * duration_s) ** (1 / 3)
+    width_start = width_from_variance(box_width_m**2 / 12.0)  # the rectangle's second-moment width
+    width_end = (width_start**3 + 72 * section_m2 * u_max * duration_s) ** (1 / 3)
     half_length = 0.6 * width_end + 8 * dx
     times = np.linspace(0.0, duration_s, frames)
     for _ in range(8):

@@ -16,7 +16,7 @@ from pathlib import Path
 from campaign.pipes import reader_went_away
 from campaign.errors import CampaignError
 from campaign.layout import CampaignLayout
-from postprocess.profiles import BIN_WIDTH_DIAMETERS
+from physics.grains import BIN_WIDTH_DIAMETERS
 
 
 class _Parser(argparse.ArgumentParser):

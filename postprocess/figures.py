@@ -7,8 +7,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from postprocess.slider import measure_beta
-from postprocess.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
+from physics.slider import measure_beta
+from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
 
 __all__ = ["plot_beta"]
 
@@ -19,7 +19,7 @@ def plot_beta(path: Path | str, slider_points: int = 14, gamma_over_mu_max: floa
     Draws the stop/start regime (Eq. (4)) up to ``sqrt(1 + pi^2/4)``, the continuous-sliding regime
     (Eq. (3)) above, the continuous formula's invalid extension below the boundary (dashed), the
     threshold asymptote ``(9/pi)(1 - mu/Gamma)``, and ``beta`` measured on the event-accurate slider
-    (:func:`postprocess.slider.measure_beta`).
+    (:func:`physics.slider.measure_beta`).
 
     Parameters
     ----------

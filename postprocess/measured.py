@@ -7,7 +7,8 @@ The width used in the W^3 law is the polynomial's: a laser profile carries noise
 droplet, which the second moment would weigh with ``x^2``.
 
 Then the spreading law (:mod:`postprocess.spreading`) and a fit of the local ``mu(H)`` to the
-paper's Eq. (10), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))`` (:func:`fit_height_law`).
+paper's Eq. (9), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))``
+(:func:`physics.frictionlaws.fit_height_law`).
 """
 from __future__ import annotations
 
@@ -17,12 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike
-from scipy.optimize import curve_fit
 
 from campaign.errors import ReadError
-from postprocess.fits import ParabolaFit, fit_parabola, profile_moments, shape_deviation
-from postprocess.frictionlaws import MU_0, N_GRAINS, height_friction
+from physics.frictionlaws import HeightLawFit, fit_height_law
+from physics.measures import ParabolaFit, fit_parabola, profile_moments, shape_deviation
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 COLUMNS = ("t_s", "x_m", "h_m")
@@ -110,79 +109,6 @@ def fit_profiles(table: pd.DataFrame) -> ProfileSeries:
 
 
 @dataclass(frozen=True)
-class HeightLawFit:
-    """Eq. (10) fitted to local (H, mu) points; errors from the fit's covariance (0 for fixed values)."""
-
-    mu_inf: float
-    mu_0: float
-    n_grains: float
-    mu_inf_stderr: float
-    mu_0_stderr: float
-    n_grains_stderr: float
-    free: tuple[str, ...]
-    n_points: int
-    ok: bool
-
-    def as_dict(self) -> dict:
-        return {"law": "mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))", "mu_inf": self.mu_inf, "mu_0": self.mu_0,
-                "n_grains": self.n_grains, "mu_inf_stderr": self.mu_inf_stderr, "mu_0_stderr": self.mu_0_stderr,
-                "n_grains_stderr": self.n_grains_stderr, "free": list(self.free), "n_points": self.n_points,
-                "ok": self.ok}
-
-
-def fit_height_law(height_m: ArrayLike, mu: ArrayLike, grain_diameter_m: float, mu_0: float | None = MU_0,
-                   n_grains: float | None = N_GRAINS) -> HeightLawFit:
-    """Fit ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))`` (Eq. 10) to local friction points.
-
-    By default only ``mu_inf`` is free and ``mu_0 = 0.37``, ``N = 7.8`` are the paper's values for
-    every run, as in the paper; pass ``mu_0=None`` and/or ``n_grains=None`` to fit them too (that
-    needs heights spanning several N d).
-
-    Parameters
-    ----------
-    height_m, mu : array_like
-        Local maximum heights (m) and friction coefficients (dimensionless); NaNs are dropped.
-    grain_diameter_m : float
-        ``d`` (m).
-    mu_0, n_grains : float or None
-        Fixed values, or None to fit them.
-
-    Returns
-    -------
-    HeightLawFit
-        ``ok`` False (and NaNs) with fewer points than free parameters + 2, or when the fit fails.
-    """
-    h = np.asarray(height_m, dtype=float)
-    m = np.asarray(mu, dtype=float)
-    keep = np.isfinite(h) & np.isfinite(m)
-    h, m = h[keep], m[keep]
-    free = ("mu_inf",) + (("mu_0",) if mu_0 is None else ()) + (("n_grains",) if n_grains is None else ())
-    nan = math.nan
-    if h.size < len(free) + 2:
-        return HeightLawFit(nan, nan, nan, nan, nan, nan, free, int(h.size), False)
-    guess = {"mu_inf": float(m.max()), "mu_0": max(0.05, float(m.min()) - 0.1),
-             "n_grains": max(1.0, float(np.median(h)) / grain_diameter_m)}
-    bounds = {"mu_inf": (0.0, 3.0), "mu_0": (0.0, 3.0), "n_grains": (0.1, 200.0)}
-
-    def model(heights: np.ndarray, *values: float) -> np.ndarray:
-        p = dict(zip(free, values))
-        return height_friction(heights, p["mu_inf"], p.get("mu_0", mu_0), p.get("n_grains", n_grains),
-                               grain_diameter_m)
-
-    try:
-        params, covariance = curve_fit(model, h, m, p0=[guess[k] for k in free],
-                                       bounds=([bounds[k][0] for k in free], [bounds[k][1] for k in free]),
-                                       maxfev=20000)
-    except (RuntimeError, ValueError):
-        return HeightLawFit(nan, nan, nan, nan, nan, nan, free, int(h.size), False)
-    errors = np.sqrt(np.diag(covariance)) if np.all(np.isfinite(covariance)) else np.full(len(free), nan)
-    value = dict(zip(free, map(float, params)))
-    error = dict(zip(free, map(float, errors)))
-    return HeightLawFit(value["mu_inf"], value.get("mu_0", mu_0), value.get("n_grains", n_grains),
-                        error["mu_inf"], error.get("mu_0", 0.0), error.get("n_grains", 0.0), free, int(h.size), True)
-
-
-@dataclass(frozen=True)
 class MeasuredResult:
     series: ProfileSeries
     spreading: SpreadingResult
@@ -193,7 +119,7 @@ class MeasuredResult:
 
 def analyse_measured(table: pd.DataFrame, amplitude_m: float, frequency_hz: float,
                      grain_diameter_m: float) -> MeasuredResult:
-    """Steps 3-5 on measured profiles: fits, W^3 law, mu_eff, local mu(H) and the Eq. (10) fit.
+    """Steps 3-5 on measured profiles: fits, W^3 law, mu_eff, local mu(H) and the Eq. (9) fit.
 
     Parameters
     ----------

@@ -5,7 +5,7 @@ dumps), in manifest order:
 
 1. frames in time order (:func:`postprocess.dumps.iter_frames`, columns ``type x z radius``),
    grains of type 1 only;
-2. the packing fraction of the layer's core on the first frame (:func:`core_packing_fraction`),
+2. the packing fraction of the layer's core on the first frame (:func:`physics.grains.core_packing_fraction`),
    used for every frame so that ``S(t) = V / (L_y phi)`` changes only if grains are lost; each
    frame's own core value is reported beside it;
 3. per frame the second-moment width and flatness from the grains, h(x) in bins of
@@ -38,12 +38,13 @@ from campaign.errors import LayoutError, ReadError, SpecError
 from campaign.layout import CampaignLayout, ResultPaths, RunPaths
 from campaign.parameters import BY_KEY
 from campaign.state import DONE, read_state
+from physics.errors import DomainError
+from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, height_profile, section_from_grains,
+                            volume_moments)
+from physics.measures import fit_parabola, shape_deviation, width_from_variance
+from physics.theory import gamma, inertial_number
 from postprocess.dumps import TruncatedFrameWarning, iter_frames
-from postprocess.fits import fit_parabola, shape_deviation, width_from_variance
-from postprocess.profiles import (BIN_WIDTH_DIAMETERS, core_packing_fraction, height_profile, section_from_grains,
-                                  volume_moments)
 from postprocess.spreading import SpreadingResult, analyse_spreading
-from postprocess.theory import gamma, inertial_number
 
 #: Bump when the analysis changes, so that every run is processed again.
 ANALYSIS_VERSION = 2
@@ -216,7 +217,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
                 force: bool = False, progress: Progress | None = None) -> tuple[dict[str, Any], bool]:
     """Process one run (or reuse its results); return its row and whether it was read again.
 
-    Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1.
+    Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1, and
+    for a bin narrower than this run's largest grain (physics' :class:`~physics.errors.DomainError`).
     """
     check_frame_options(bin_width_d, every)
     paths = layout.run(run_id)
@@ -243,6 +245,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
                    flag="read_error", reason=str(exc))
         atomic.write_json(summary_path, _jsonable({"row": row, "fingerprint": fingerprint}))
         return row, True
+    except DomainError as exc:  # physics refuses the options for these grains (a bin narrower than a grain)
+        raise SpecError(str(exc)) from exc
     result, frames = analyse_run(table, si)
     row = run_row(run_id, si, table, result, frames)
     write_spreading_outputs(out, frames, result)

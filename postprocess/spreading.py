@@ -3,17 +3,18 @@
 Steps, for widths ``W(t)`` (m) at times ``t`` (s):
 
 1. The initial transient: the frames before the profile's shape has become the parabola are left
-   out. The shape deviation per frame is :func:`postprocess.fits.shape_deviation`; the transient
+   out. The shape deviation per frame is :func:`physics.measures.shape_deviation`; the transient
    ends at the first frame from which its running median over :data:`TRANSIENT_WINDOW` frames stays
    within :data:`TRANSIENT_TOLERANCE` (5%, the notes' criterion for "within 5% of the parabola").
 2. A straight line through ``W^3 - W0^3`` against ``t`` on the remaining frames (free intercept: the
-   late-time line does not pass through ``W0^3`` at ``t = 0``), with R^2.
+   late-time line does not pass through ``W0^3`` at ``t = 0``), with R^2
+   (:func:`physics.measures.fit_line`).
 3. Its standard error, honest about correlated frames: successive frames of one run are not
    independent, so the error is a moving-block bootstrap of (t, W^3) pairs, block length from the
    lag-1 autocorrelation of the residuals; the reported error is the larger of that and the
    ordinary least-squares one (the bootstrap underestimates with few blocks).
-4. ``mu_eff`` from :func:`postprocess.theory.mu_from_slope` and its error from
-   :func:`postprocess.theory.dmu_dslope`, given only when the run earns it (see :func:`classify`).
+4. ``mu_eff`` from :func:`physics.theory.mu_from_slope` (the inverse of Eq. (8)) and its error from
+   :func:`physics.theory.dmu_dslope`, given only when the run earns it (see :func:`classify`).
 5. Local slopes over sliding windows give a local ``mu(t)`` against the height ``H(t)``.
 """
 from __future__ import annotations
@@ -24,7 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from postprocess.theory import dmu_dslope, mu_from_slope
+from physics.measures import LineFit, fit_line
+from physics.theory import dmu_dslope, mu_from_slope
 
 FloatArray = NDArray[np.float64]
 
@@ -43,99 +45,8 @@ MAX_SECTION_DRIFT = 0.02
 #: Frames per window of the local slopes (at least), and the share of the fitted frames per window.
 LOCAL_MIN_FRAMES = 5
 LOCAL_WINDOW_SHARE = 0.15
-BOOTSTRAP_RESAMPLES = 2000
-BOOTSTRAP_SEED = 15485863
 
 FLAGS = ("ok", "no_spreading", "poor_fit", "transient_only", "too_few_frames", "section_not_constant")
-
-
-@dataclass(frozen=True)
-class LineFit:
-    """``y = slope * t + intercept`` with R^2 and two standard errors of the slope (units of y/t)."""
-
-    slope: float
-    intercept: float
-    r2: float
-    slope_stderr_ols: float
-    slope_stderr_bootstrap: float
-    block_length: int
-    n_points: int
-
-    @property
-    def slope_stderr(self) -> float:
-        """The larger of the block-bootstrap and least-squares errors."""
-        values = [v for v in (self.slope_stderr_ols, self.slope_stderr_bootstrap) if math.isfinite(v)]
-        return max(values) if values else math.nan
-
-
-def _ols(t: FloatArray, y: FloatArray) -> tuple[float, float, float, float]:
-    """slope, intercept, R^2 and the least-squares standard error of the slope."""
-    n = t.size
-    tm, ym = t.mean(), y.mean()
-    stt = float(((t - tm) ** 2).sum())
-    if n < 2 or stt == 0:
-        return math.nan, math.nan, math.nan, math.nan
-    slope = float(((t - tm) * (y - ym)).sum() / stt)
-    intercept = float(ym - slope * tm)
-    residual = y - (slope * t + intercept)
-    syy = float(((y - ym) ** 2).sum())
-    r2 = 1.0 - float((residual**2).sum()) / syy if syy > 0 else math.nan
-    se = math.sqrt(float((residual**2).sum()) / (n - 2) / stt) if n > 2 else math.nan
-    return slope, intercept, r2, se
-
-
-def block_length_for(residual: ArrayLike) -> int:
-    """Moving-block length for a series with these residuals (frames).
-
-    From the lag-1 autocorrelation ``rho`` (clipped to [0, 0.95]), the AR(1) rule
-    ``L = (3n/2)^(1/3) (2 rho / (1 - rho^2))^(2/3)``, at least 2 and at most n/3.
-    """
-    e = np.asarray(residual, dtype=float)
-    n = e.size
-    if n < 6:
-        return 1
-    e = e - e.mean()
-    denominator = float((e * e).sum())
-    rho = float((e[1:] * e[:-1]).sum() / denominator) if denominator > 0 else 0.0
-    rho = min(max(rho, 0.0), 0.95)
-    length = (1.5 * n) ** (1 / 3) * (2 * rho / (1 - rho * rho)) ** (2 / 3) if rho > 0 else 1.0
-    return int(min(max(2, math.ceil(length)), max(2, n // 3)))
-
-
-def fit_line(t_s: ArrayLike, y: ArrayLike, block_length: int | None = None,
-             resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> LineFit:
-    """Least-squares line with a moving-block bootstrap error of its slope.
-
-    Parameters
-    ----------
-    t_s, y : array_like
-        Times (s) and values (any unit), in time order.
-    block_length : int, optional
-        Frames per block; from :func:`block_length_for` by default.
-    resamples : int
-        Bootstrap resamples.
-    seed : int
-        Seed of the resampling (results are reproducible).
-    """
-    t = np.asarray(t_s, dtype=float)
-    v = np.asarray(y, dtype=float)
-    slope, intercept, r2, se_ols = _ols(t, v)
-    n = t.size
-    if not math.isfinite(slope) or n < 4:
-        return LineFit(slope, intercept, r2, se_ols, math.nan, 0, n)
-    length = block_length or block_length_for(v - (slope * t + intercept))
-    n_blocks = math.ceil(n / length)
-    starts_max = n - length + 1
-    rng = np.random.default_rng(seed)
-    starts = rng.integers(0, starts_max, size=(resamples, n_blocks))
-    index = (starts[:, :, None] + np.arange(length)[None, None, :]).reshape(resamples, -1)[:, :n]
-    tb, yb = t[index], v[index]
-    tm, ym = tb.mean(axis=1, keepdims=True), yb.mean(axis=1, keepdims=True)
-    stt = ((tb - tm) ** 2).sum(axis=1)
-    good = stt > 0
-    slopes = ((tb - tm) * (yb - ym)).sum(axis=1)[good] / stt[good]
-    se_boot = float(np.std(slopes, ddof=1)) if slopes.size > 10 else math.nan
-    return LineFit(slope, intercept, r2, se_ols, se_boot, length, n)
 
 
 def transient_end_index(shape_deviation: ArrayLike, tolerance: float = TRANSIENT_TOLERANCE,
@@ -146,7 +57,7 @@ def transient_end_index(shape_deviation: ArrayLike, tolerance: float = TRANSIENT
     ----------
     shape_deviation : array_like
         Per frame, the relative deviation of the shape from the parabola (dimensionless), e.g.
-        :func:`postprocess.fits.shape_deviation`; NaN counts as not a parabola.
+        :func:`physics.measures.shape_deviation`; NaN counts as not a parabola.
     tolerance : float
         Largest accepted ``|deviation|`` of the running median.
     window : int
@@ -202,7 +113,7 @@ def local_friction(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, sect
     rows = []
     for start in range(0, n - size + 1, step):
         sl = slice(start, start + size)
-        slope = _ols(t[sl], w3[sl])[0]
+        slope = fit_line(t[sl], w3[sl], resamples=0).slope
         rows.append((float(t[sl].mean()), float(np.nanmean(h[sl])), slope))
     tt, hh, ss = (np.array(c, dtype=float) for c in zip(*rows))
     mu = np.asarray(mu_from_slope(ss, section_m2, frequency_hz, amplitude_m), dtype=float).reshape(ss.shape)
@@ -287,7 +198,7 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, s
     shape_deviation : array_like
         Per frame, the deviation from the parabola (dimensionless, see :func:`transient_end_index`).
     section_m2 : float
-        Cross-section ``S`` used in Eq. (9) (m^2).
+        Cross-section ``S`` used in Eq. (8) (m^2).
     amplitude_m, frequency_hz : float
         Tray amplitude ``a`` (m) and frequency ``f`` (Hz).
     section_series_m2 : array_like, optional

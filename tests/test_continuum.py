@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike, NDArray
 
-from postprocess import continuum, frictionlaws, theory
+from physics import continuum, errors, frictionlaws, measures, theory
+from physics.grid import cell_centres
 
 # The demo scene: a = 0.39 mm, f = 28 Hz, S = 90 mm^2, box 40 mm.
 AMPLITUDE_M = 0.39e-3
@@ -22,12 +23,12 @@ TAU = continuum.self_similar_time_s(SECTION_M2, BOX_M, U)
 
 
 def grid(cells_across_box: int, half_length_m: float = 0.06) -> np.ndarray:
-    return continuum.cell_centres(half_length_m, int(round(2 * half_length_m / BOX_M * cells_across_box)))
+    return cell_centres(half_length_m, int(round(2 * half_length_m / BOX_M * cells_across_box)))
 
 
 def run_parabola(cells_across_box: int, duration_s: float = 1.0) -> continuum.SpreadingPrediction:
     x = grid(cells_across_box)
-    h = continuum.parabola_profile(x, BOX_M, SECTION_M2)
+    h = measures.parabola_profile(x, BOX_M, SECTION_M2, cell_averages=True)
     return continuum.spread(x, h, np.linspace(0, duration_s, 101), AMPLITUDE_M, FREQUENCY_HZ, MU)
 
 
@@ -43,7 +44,7 @@ def test_initial_profiles_hold_the_section_exactly() -> None:
     for h in (continuum.rectangle_profile(x, BOX_M, SECTION_M2),
               continuum.roof_profile(x, BOX_M, SECTION_M2),
               continuum.roof_profile(x, BOX_M, SECTION_M2, top_width_m=0.01, centre_m=0.003),
-              continuum.parabola_profile(x, BOX_M, SECTION_M2, centre_m=-0.002)):
+              measures.parabola_profile(x, BOX_M, SECTION_M2, centre_m=-0.002, cell_averages=True)):
         assert h.sum() * dx == pytest.approx(SECTION_M2, rel=1e-13)
         assert h.min() >= 0
     rectangle = continuum.rectangle_profile(x, BOX_M, SECTION_M2)
@@ -63,12 +64,14 @@ def test_measured_profile_keeps_the_trapezoid_area() -> None:
 def test_widths_of_the_exact_parabola() -> None:
     x = grid(64)
     widths = np.array([0.03, 0.05, 0.08])
-    profiles = continuum.parabola_profile(x, widths, np.full(3, SECTION_M2), np.array([0.0, 0.001, -0.002]))
-    np.testing.assert_allclose(continuum.second_moment_width(x, profiles), widths, rtol=2e-4)
-    fitted_width, apex = continuum.parabola_fit(x, profiles)
+    profiles = measures.parabola_profile(x, widths, np.full(3, SECTION_M2), np.array([0.0, 0.001, -0.002]),
+                                         cell_averages=True)
+    np.testing.assert_allclose(measures.second_moment_width(x, profiles, cell_averages=True)[0], widths, rtol=2e-4)
+    fits = [measures.fit_parabola(x, profile) for profile in profiles]
+    fitted_width, apex = np.array([f.width_m for f in fits]), np.array([f.height_m for f in fits])
     np.testing.assert_allclose(fitted_width, widths, rtol=2e-3)
     np.testing.assert_allclose(apex, 1.5 * SECTION_M2 / widths, rtol=2e-3)
-    assert np.all(continuum.parabola_distance(x, profiles) < 0.01)
+    assert np.all(measures.parabola_distance(x, profiles) < 0.01)
 
 
 # --- the scheme ------------------------------------------------------------------------------------
@@ -110,7 +113,7 @@ def test_a_rectangle_converges_to_the_self_similar_parabola() -> None:
     x = grid(64)
     h = continuum.rectangle_profile(x, BOX_M, SECTION_M2)
     prediction = continuum.spread(x, h, np.linspace(0, 5 * TAU, 51), AMPLITUDE_M, FREQUENCY_HZ, MU)
-    distance = continuum.parabola_distance(x, prediction.height_m)
+    distance = measures.parabola_distance(x, prediction.height_m)
     assert distance[0] > 0.3 and distance[-1] < 0.015
     # rescaled profile h W / S against 2x/W collapses on 3/2 (1 - s^2)
     w = prediction.width_m[-1]
@@ -134,7 +137,7 @@ def test_a_rectangle_converges_to_the_self_similar_parabola() -> None:
 def test_transient_lasts_1_4_tau_for_a_rectangle_and_0_4_tau_for_a_roof(make: Callable[..., np.ndarray],
                                                                          expected: float) -> None:
     # Dimensionless: S = L = 1 and U = 1/72 give tau = 1 (a, f are then unused).
-    x = continuum.cell_centres(1.0, 512)
+    x = cell_centres(1.0, 512)
     h = make(x, 1.0, 1.0)
     prediction = continuum.spread(x, h, np.linspace(0, 2.5, 501), 1e-3, 10.0,
                                   _ConstantU(1 / 72, 1e-3, 10.0))
@@ -162,7 +165,7 @@ class _ConstantU:
 
 def test_explicit_limit_blows_up_just_above_and_is_stable_just_below() -> None:
     # A flat layer with 1e-10 noise: the checkerboard mode is multiplied by |1 - 2 dt/dt_max| per step.
-    x = continuum.cell_centres(0.02, 64)
+    x = cell_centres(0.02, 64)
     rng = np.random.default_rng(7)
     h0 = 2e-3
     h = h0 * (1 + 1e-10 * rng.standard_normal(x.size))
@@ -225,15 +228,13 @@ def test_bad_inputs_are_refused() -> None:
         continuum.spread(x, -h, [0.0], AMPLITUDE_M, FREQUENCY_HZ, MU)
 
 
-def test_the_step_limit_is_a_run_error_saying_how_many_steps_and_what_to_change() -> None:
-    from campaign.errors import RunError
-
+def test_the_step_limit_is_a_physics_error_saying_how_many_steps_and_what_to_change() -> None:
     x = grid(32)
     h = continuum.rectangle_profile(x, BOX_M, SECTION_M2)
-    with pytest.raises(continuum.StepLimitError, match=r"needs about [\d,]+ time steps to reach t = 1 s \(it reached "
+    with pytest.raises(errors.StepLimitError, match=r"needs about [\d,]+ time steps to reach t = 1 s \(it reached "
                        r"[\d.e-]+ s in max_steps = 10\); coarsen the grid .* or raise max_steps") as caught:
         continuum.spread(x, h, [0.0, 1.0], AMPLITUDE_M, FREQUENCY_HZ, MU, max_steps=10)
-    assert isinstance(caught.value, RunError)
+    assert isinstance(caught.value, errors.PhysicsError) and isinstance(caught.value, ArithmeticError)
     assert caught.value.steps_needed > 10 and caught.value.max_steps == 10
 
 
@@ -274,7 +275,7 @@ def test_thin_layers_slip_more_with_eq_10() -> None:
     # mu(H) < mu_inf, so the layer spreads faster; with mu(H) the local W^3 slope follows
     # 72 S U(mu(H(t))) adiabatically once the shape is parabolic.
     x = grid(48, half_length_m=0.08)
-    h = continuum.parabola_profile(x, BOX_M, SECTION_M2)
+    h = measures.parabola_profile(x, BOX_M, SECTION_M2, cell_averages=True)
     law = frictionlaws.ExponentialHeightFriction(mu_inf=MU)
     times = np.linspace(0, 1.0, 201)
     with_law = continuum.spread(x, h, times, AMPLITUDE_M, FREQUENCY_HZ, law, height="max")

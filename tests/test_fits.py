@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from postprocess.fits import (PARABOLA_FLATNESS, fit_parabola, parabola_profile, profile_moments,
+from physics.measures import (PARABOLA_FLATNESS, fit_parabola, parabola_profile, profile_moments,
                               second_moment_width, shape_deviation)
 
 X = np.linspace(-0.05, 0.05, 1001)

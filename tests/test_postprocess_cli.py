@@ -13,9 +13,10 @@ import pytest
 
 from campaign.cli import main as campaign_main
 from campaign.layout import CampaignLayout
-from postprocess import continuum
+from physics import continuum
+from physics.grid import cell_centres
 from postprocess.cli import main
-from postprocess.frictionlaws import ExponentialHeightFriction
+from physics.frictionlaws import ExponentialHeightFriction
 from specs import write_spec
 
 D = 300e-6
@@ -28,8 +29,8 @@ SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", 
 
 @pytest.fixture(scope="module")
 def measured_csv(tmp_path_factory) -> Path:
-    """Laser-style profiles from the continuum model with mu(H) of Eq. (10), 2% noise, 1 mm samples."""
-    x = continuum.cell_centres(0.15, 1500)
+    """Laser-style profiles from the continuum model with mu(H) of Eq. (9), 2% noise, 1 mm samples."""
+    x = cell_centres(0.15, 1500)
     times = np.linspace(0, 3, 81)
     pred = continuum.spread(x, continuum.roof_profile(x, 0.04, S), times, A_MM * 1e-3, F_HZ, friction=LAW)
     rng = np.random.default_rng(2)
@@ -230,6 +231,16 @@ def test_a_real_run_end_to_end(finished_run, tmp_path, capsys):
                  "--out", str(tmp_path / "again")]) == 0
     again = json.loads((tmp_path / "again" / "summary.json").read_text())
     assert again["mu_eff"] == pytest.approx(row["mu_eff"], rel=0.15)
+
+
+@pytest.mark.liggghts
+def test_a_bin_narrower_than_the_largest_grain_is_bad_input_exit_2(finished_run, tmp_path, capsys):
+    """physics refuses the bin (a DomainError); postprocess says so as bad input, in one line, exit 2."""
+    layout = _copy(finished_run, tmp_path)
+    assert main([str(layout.root), "--bin-width-d", "1"]) == 2  # the smoke grains reach 1.2 d
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"postprocess: error: bin_width_m = 0\.0003 is not allowed; it must be at least the largest "
+                        r"grain diameter, 0\.00036 m: use a bin width of 2 d or more\n", err), err
 
 
 @pytest.mark.liggghts

@@ -13,7 +13,7 @@ import pytest
 from campaign import predict
 from campaign.cli import main
 from campaign.layout import CampaignLayout
-from postprocess import continuum, theory
+from physics import continuum, theory
 from specs import PAPER_GRID, write_spec
 
 DEMO_SI = {"amplitude_m": 0.39e-3, "frequency_hz": 28.0, "section_m2": 90e-6, "box_width_m": 0.04,

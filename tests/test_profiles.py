@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from campaign.errors import SpecError
-from postprocess.fits import fit_parabola, parabola_profile, second_moment_width, shape_deviation, width_from_variance
-from postprocess.profiles import (BIN_WIDTH_DIAMETERS, core_packing_fraction, fraction_below, grain_volumes_m3,
-                                  height_profile, section_from_grains, volume_moments)
+from physics.errors import DomainError
+from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, fraction_below, grain_volumes_m3,
+                            height_profile, section_from_grains, volume_moments)
+from physics.measures import fit_parabola, parabola_profile, second_moment_width, shape_deviation, width_from_variance
 
 D = 300e-6
 R = D / 2
@@ -86,13 +86,13 @@ def test_core_packing_fraction_is_nan_for_a_monolayer():
 
 
 def test_bins_narrower_than_a_grain_are_refused():
-    with pytest.raises(SpecError, match=r"bin_width_m = 0.0001 is not allowed; it must be at least the largest "
+    with pytest.raises(DomainError, match=r"bin_width_m = 0.0001 is not allowed; it must be at least the largest "
                                         r"grain diameter, 0.0003 m"):
         height_profile(np.zeros(3), R, SLICE, PHI, 1e-4)
 
 
 def test_a_packing_fraction_out_of_range_is_refused():
-    with pytest.raises(SpecError, match=r"packing_fraction = 0.9 is not allowed; it must be in \(0, 0.75\)"):
+    with pytest.raises(DomainError, match=r"packing_fraction = 0.9 is not allowed; it must be in \(0, 0.75\)"):
         section_from_grains([R], SLICE, 0.9)
 
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from postprocess import slider, theory
+from physics import slider, theory
 
 GRID = np.concatenate([np.linspace(1.01, 1.85, 12), [theory.GAMMA_OVER_MU_REGIME_BOUNDARY + 1e-3],
                        np.linspace(1.9, 10.0, 12)])

@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from postprocess import continuum
-from postprocess.spreading import (FLAGS, LineFit, analyse_spreading, classify, fit_line, local_friction,
-                                   transient_end_index)
-from postprocess.theory import mu_from_slope, slope_from_mu
+from physics import continuum
+from physics.grid import cell_centres
+from physics.measures import LineFit, fit_line
+from physics.theory import mu_from_slope, slope_from_mu
+from postprocess.spreading import FLAGS, analyse_spreading, classify, local_friction, transient_end_index
 
 A, F, S = 0.39e-3, 28.0, 90e-6  # Fig. 2 of the paper
 
@@ -55,7 +56,7 @@ def test_transient_end():
 
 
 def _prediction(friction, start="roof", times=np.linspace(0, 3, 61)):
-    x = continuum.cell_centres(0.15, 1500)
+    x = cell_centres(0.15, 1500)
     h0 = continuum.roof_profile(x, 0.04, S) if start == "roof" else continuum.rectangle_profile(x, 0.04, S)
     return continuum.spread(x, h0, times, A, F, friction=friction)
 

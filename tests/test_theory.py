@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from postprocess import theory
+from physics import theory
 
 Q_B = theory.GAMMA_OVER_MU_REGIME_BOUNDARY
 LD = np.longdouble

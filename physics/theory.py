@@ -1,4 +1,4 @@
-"""The inertial tribometer of the paper: beta(Gamma/mu), Eq. (9) and its inverse.
+"""The inertial tribometer of the paper: beta(Gamma/mu), Eq. (8) and its inverse.
 
 A block (or a slice of the sand layer) on a tray shaken as ``a sin(omega t)`` slides on average with
 the velocity ``v_bar = beta(Gamma/mu) / mu * F/N`` (Eq. (2), velocity in units of ``a omega``) at
@@ -25,7 +25,7 @@ reversion ``u^2 = 9 X - 27/5 X^2 + ...`` in ``X = q^2 - 1`` is used instead; its
 the asymptote ``beta ~ (9/pi)(1 - mu/Gamma)``.
 
 Because ``P(q) = q beta(q)`` is ``u^2/(2 pi)`` below ``q_b`` and ``(pi/2) sqrt(q^2 - pi^2/4)`` above,
-the inverse of Eq. (9) is in closed form: no root finding is needed to get ``mu`` from a slope.
+the inverse of Eq. (8) is in closed form: no root finding is needed to get ``mu`` from a slope.
 """
 from __future__ import annotations
 
@@ -327,13 +327,13 @@ def spreading_coefficient_m_s(mu: ArrayLike, amplitude_m: ArrayLike, frequency_h
 
 
 def _slope_scale(section_m2: ArrayLike, frequency_hz: ArrayLike, g: float) -> FloatArray:
-    """``18 g S / (pi f)`` (m^3/s), the prefactor of Eq. (9)."""
+    """``18 g S / (pi f)`` (m^3/s), the prefactor of Eq. (8)."""
     return 18.0 * g * np.asarray(section_m2, dtype=float) / (math.pi * np.asarray(frequency_hz, dtype=float))
 
 
 def slope_from_mu(mu: ArrayLike, section_m2: ArrayLike, frequency_hz: ArrayLike, amplitude_m: ArrayLike,
                   g: float = 9.81) -> FloatArray:
-    """Spreading rate of Eq. (9): ``dW^3/dt = (18 g S/(pi f)) (Gamma/mu) beta(Gamma/mu)``.
+    """Spreading rate of Eq. (8): ``dW^3/dt = (18 g S/(pi f)) (Gamma/mu) beta(Gamma/mu)``.
 
     Parameters
     ----------
@@ -382,7 +382,7 @@ def _gamma_over_mu_from_p(p: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def mu_from_slope(slope_m3_s: ArrayLike, section_m2: ArrayLike, frequency_hz: ArrayLike,
                   amplitude_m: ArrayLike, g: float = 9.81) -> FloatArray:
-    """The effective friction coefficient from a measured spreading rate: the inverse of Eq. (9).
+    """The effective friction coefficient from a measured spreading rate: the inverse of Eq. (8).
 
     ``(Gamma/mu) beta(Gamma/mu)`` increases strictly from 0 (at ``mu = Gamma``), so a positive slope
     gives exactly one ``mu`` in ``(0, Gamma)``.

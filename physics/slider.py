@@ -14,7 +14,7 @@ The paper's Eq. (1) prints ``Gamma dv/dt = sin t - mu v/|v| + F/N``. That is not
 consistent with the rest of the paper: its forcing term would make the block start when
 ``|sin t| > mu`` (a threshold independent of the driving), whereas the text (motion starts at
 ``|sin t| = mu/Gamma``) and the beta formulas Eqs. (3)-(4) follow from the form above. The tests
-check that this form reproduces Eqs. (3)-(4) of :mod:`postprocess.theory` numerically.
+check that this form reproduces Eqs. (3)-(4) of :mod:`physics.theory` numerically.
 
 How it is integrated
 --------------------
@@ -30,7 +30,7 @@ root at ``tau = 0``, a double root when the slip starts from rest at the thresho
 root is refined with Brent's method to machine precision. A zero of ``v`` either sticks the block
 (if the static condition holds there) or reverses the slip. The displacement of each slip is also in
 closed form, so the mean velocity over a period has no time-step error at all. This is a route to
-beta independent of the formulas in :mod:`postprocess.theory` (no linearisation in ``F/N``).
+beta independent of the formulas in :mod:`physics.theory` (no linearisation in ``F/N``).
 """
 from __future__ import annotations
 
@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
+
+from physics.errors import ConvergenceError, DomainError
 
 __all__ = ["SliderPhase", "slider_phases", "mean_sliding_velocity", "measure_beta"]
 
@@ -93,7 +95,7 @@ def _slip(t_s: float, sin_s: float, cos_s: float, a0: float, direction: int) -> 
     values = _velocity_over_tau2(_SCAN, cos_s, sin_s, a0, direction)
     nonpositive = np.flatnonzero(values <= 0.0)
     if nonpositive.size == 0:
-        raise ValueError("the slider never stops within two periods: is F/N < mu?")
+        raise DomainError("the slider never stops within two periods: is F/N < mu?")
     k = int(nonpositive[0])
     if k == 0:
         lo, hi = _SCAN[0] * 1e-12, _SCAN[0]
@@ -147,7 +149,7 @@ def slider_phases(gamma_: float, mu: float, force_ratio: float, duration: float,
         Consecutive stick and slip phases; the last one may extend past ``start + duration``.
     """
     if not abs(force_ratio) < mu:
-        raise ValueError(f"force_ratio={force_ratio!r} must be smaller than mu={mu!r} in magnitude")
+        raise DomainError(f"force_ratio={force_ratio!r} must be smaller than mu={mu!r} in magnitude")
     forward_level = (mu - force_ratio) / gamma_
     backward_level = -(mu + force_ratio) / gamma_
     phases: list[SliderPhase] = []
@@ -204,7 +206,7 @@ def mean_sliding_velocity(gamma_: float, mu: float, force_ratio: float,
     force_ratio : float
         ``F/N`` (dimensionless), ``|F/N| < mu``.
     max_periods : int
-        Give up (``RuntimeError``) after this many periods without convergence.
+        Give up (:class:`~physics.errors.ConvergenceError`) after this many periods without convergence.
 
     Returns
     -------
@@ -255,7 +257,7 @@ def mean_sliding_velocity(gamma_: float, mu: float, force_ratio: float,
     except _FoundStick as found:  # the orbit met a stick after all: periodic from there
         window = slider_phases(gamma_, mu, force_ratio, TWO_PI, start=found.time)
         return _mean_over(window, found.time, found.time + TWO_PI)
-    raise RuntimeError(f"no periodic state after {max_periods} periods (Gamma={gamma_}, mu={mu})")
+    raise ConvergenceError(f"no periodic state after {max_periods} periods (Gamma={gamma_}, mu={mu})")
 
 
 class _FoundStick(Exception):

@@ -1,4 +1,4 @@
-"""Height profiles h(x, t) of a DEM layer: packed-equivalent heights from the grains. Pure functions.
+"""From grains to the height profile h(x) of a DEM layer: packed-equivalent heights. Pure functions.
 
 The layer of a thin periodic slice (width ``L_y`` along y) is turned into the depth-integrated
 height of the paper's Saint-Venant description:
@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from campaign.errors import SpecError
+from physics.errors import DomainError
+from physics.measures import width_from_variance
 
 FloatArray = NDArray[np.float64]
 
@@ -79,7 +80,7 @@ def section_from_grains(radius_m: ArrayLike, slice_width_m: float, packing_fract
 
 def _check_packing(packing_fraction: float) -> None:
     if not (0.0 < packing_fraction < 0.75):
-        raise SpecError(f"packing_fraction = {packing_fraction!r} is not allowed; it must be in (0, 0.75) "
+        raise DomainError(f"packing_fraction = {packing_fraction!r} is not allowed; it must be in (0, 0.75) "
                         f"(random close packing of spheres is about 0.64): check the dump's radius column")
 
 
@@ -127,7 +128,7 @@ def height_profile(x_m: ArrayLike, radius_m: ArrayLike, slice_width_m: float, pa
     if x.size == 0:
         return HeightProfile(np.empty(0), np.empty(0), bin_width_m, packing_fraction)
     if not bin_width_m >= 2.0 * float(r.max()):
-        raise SpecError(f"bin_width_m = {bin_width_m!r} is not allowed; it must be at least the largest grain "
+        raise DomainError(f"bin_width_m = {bin_width_m!r} is not allowed; it must be at least the largest grain "
                         f"diameter, {2.0 * float(r.max()):.3g} m: use a bin width of {BIN_WIDTH_DIAMETERS:g} d or more")
     first = math.floor((float((x - r).min()) - x_origin_m) / bin_width_m)
     last = math.ceil((float((x + r).max()) - x_origin_m) / bin_width_m)
@@ -176,10 +177,10 @@ def core_packing_fraction(x_m: ArrayLike, z_m: ArrayLike, radius_m: ArrayLike, s
                           grain_diameter_m: float | None = None) -> float:
     """Solid fraction in the core of the layer (dimensionless), or NaN for a layer too thin to have one.
 
-    The core is the box ``|x - x_cm| < CORE_HALF_WIDTH_FRACTION * W/2`` (W from the second moment,
-    ``W = sqrt(20 <x^2>)``), across the whole slice in y, from ``CORE_FLOOR_GAP_DIAMETERS`` d above the
-    floor z = 0 to ``CORE_SURFACE_GAP_DIAMETERS`` d below the surface (the 90th percentile of the
-    grain tops in that x range). The grain volume inside the box is counted with exact spherical
+    The core is the box ``|x - x_cm| < CORE_HALF_WIDTH_FRACTION * W/2`` (W the second-moment width
+    of the grains' volume, :func:`physics.measures.width_from_variance`), across the whole slice in
+    y, from ``CORE_FLOOR_GAP_DIAMETERS`` d above the floor z = 0 to ``CORE_SURFACE_GAP_DIAMETERS`` d
+    below the surface (the 90th percentile of the grain tops in that x range). The grain volume inside the box is counted with exact spherical
     slab fractions along z and along x (their product: spheres cut by two planes at once are rare).
 
     Parameters
@@ -198,7 +199,7 @@ def core_packing_fraction(x_m: ArrayLike, z_m: ArrayLike, radius_m: ArrayLike, s
         return math.nan
     d = float(2.0 * r.mean()) if grain_diameter_m is None else grain_diameter_m
     centre, variance, _ = volume_moments(x, r)
-    half = CORE_HALF_WIDTH_FRACTION * 0.5 * math.sqrt(20.0 * variance)
+    half = CORE_HALF_WIDTH_FRACTION * 0.5 * width_from_variance(variance)
     in_x = np.abs(x - centre) < half
     if in_x.sum() < 10:
         return math.nan
