@@ -10,8 +10,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from campaign.errors import CampaignError, LayoutError, RunError, SpecError
-from campaign.pipes import reader_went_away
+from campaign.errors import CampaignError, SpecError
+from campaign.exits import exit_with
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -81,7 +81,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         print_plan_summary(summary)
         return 0
     if args.command == "run":
-        from campaign.backends.local import run_campaign
+        from campaign.pool import run_campaign
         from campaign.layout import CampaignLayout
         from campaign.progress import make_reporter
         from campaign.runner import run_task
@@ -132,22 +132,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = _dispatch(args)
         sys.stdout.flush()  # a closed pipe shows here, where it is handled, not at interpreter exit
         return code
-    except (SpecError, LayoutError) as exc:
-        print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except RunError as exc:
-        print(f"campaign {args.command}: failed: {exc}", file=sys.stderr)
-        return 1
-    except CampaignError as exc:
-        print(f"campaign {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # `campaign status DIR | head`
-        return reader_went_away()
-    except OSError as exc:  # a path that is a folder, a file, unwritable, a full disk...
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"campaign {args.command}: error: cannot use{where}: {exc.strerror or exc}; check the path and "
-              f"its permissions", file=sys.stderr)
-        return 2
+    except (CampaignError, OSError) as exc:  # OSError: `campaign status DIR | head`, a path that cannot be used
+        return exit_with(f"campaign {args.command}", exc)
 
 
 if __name__ == "__main__":

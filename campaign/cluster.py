@@ -21,17 +21,16 @@ what is allowed and what to do.
 """
 from __future__ import annotations
 
-import difflib
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from campaign.backends.base import SubmitOptions
-from campaign.errors import SpecError
+from campaign.backends import backend_names
+from campaign.errors import SpecError, did_you_mean
 from campaign.layout import CampaignLayout
+from campaign.spec import read_toml
 
 #: How a task may start the MPI ranks of its run. ``mpirun`` inside an allocation of ``--ntasks=R``
 #: (Debian's OpenMPI is not built with SLURM's PMI, so ``srun`` cannot start its ranks).
@@ -68,6 +67,19 @@ class ClusterProfile:
     modules: list[str] = field(default_factory=list)
     sbatch_args: list[str] = field(default_factory=list)
     source: str = "cluster profile"
+
+
+@dataclass
+class SubmitOptions:
+    """What one submission asks of the scheduler (the profile's values, overridden on the command line)."""
+
+    ranks: int = 1
+    partition: str | None = None
+    time_limit: str | None = None
+    throttle: int | None = None
+    account: str | None = None
+    extra_args: list[str] = field(default_factory=list)
+    dry_run: bool = False
 
 
 def time_limit_seconds(text: str, where: str = "time") -> int:
@@ -125,9 +137,8 @@ def parse_profile(doc: dict[str, Any], source: str = "cluster profile") -> Clust
     for key, value in doc.items():
         where = f"{source}: {key}"
         if key not in KEYS:
-            near = [k for k in KEYS if k.startswith(key) or key.startswith(k)] or \
-                difflib.get_close_matches(key, list(KEYS), n=1, cutoff=0.5)
-            hint = f"did you mean {near[0]!r}?" if near else f"known keys: {', '.join(sorted(KEYS))}"
+            near = did_you_mean(key, KEYS)
+            hint = f"did you mean {near!r}?" if near else f"known keys: {', '.join(sorted(KEYS))}"
             raise SpecError(f"{source}: unknown key {key!r}; {hint}")
         if key in ("scheduler", "partition", "account"):
             values[key] = _string(value, where, key)
@@ -154,12 +165,9 @@ def parse_profile(doc: dict[str, Any], source: str = "cluster profile") -> Clust
             for arg in args:
                 check_sbatch_arg(arg, where)
             values[key] = args
-    if "scheduler" in values:
-        from campaign.backends import backend_names
-        queued = [name for name in backend_names() if name != "local"]
-        if values["scheduler"] not in queued:
-            raise SpecError(f"{source}: scheduler = {values['scheduler']!r} is not a queueing backend; "
-                            f"choose one of {', '.join(queued)}")
+    if "scheduler" in values and values["scheduler"] not in backend_names():
+        raise SpecError(f"{source}: scheduler = {values['scheduler']!r} is not a queueing backend; "
+                        f"choose one of {', '.join(backend_names())}")
     profile = ClusterProfile(source=source, **values)
     if profile.ranks is not None:
         check_ranks_fit(profile.ranks, profile.cpus_per_node, source)
@@ -187,17 +195,7 @@ RESERVED_SHORT_OPTIONS = ("-a", "-J", "-o", "-e", "-D")
 def load_profile(path: Path) -> ClusterProfile:
     """Read and validate the profile at ``path``."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise SpecError(f"cluster profile {path} does not exist; write one (see docs/cluster.md) "
-                        f"or leave out --profile") from exc
-    except (OSError, UnicodeDecodeError) as exc:  # a folder, no permission, not text
-        raise SpecError(f"cluster profile {path} cannot be read ({exc}); give the path of a TOML file") from exc
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"cluster profile {path}: not valid TOML: {exc}; fix that line") from exc
+    doc = read_toml(path, "cluster profile", "write one (see docs/cluster.md) or leave out --profile")
     return parse_profile(doc, source=str(path))
 
 
@@ -255,6 +253,6 @@ def with_scheduler(profile: ClusterProfile, scheduler: str | None) -> str:
     return scheduler or profile.scheduler or "slurm"
 
 
-__all__ = ["ClusterProfile", "KEYS", "LAUNCHERS", "check_ranks_fit", "check_sbatch_arg", "check_whole",
+__all__ = ["ClusterProfile", "KEYS", "LAUNCHERS", "SubmitOptions", "check_ranks_fit", "check_sbatch_arg", "check_whole",
            "find_profile", "load_profile", "parse_profile", "resolve_options", "time_limit_seconds",
            "user_profile_path", "with_scheduler"]

@@ -1,14 +1,21 @@
-"""Jinja rendering of decks: StrictUndefined, and numbers only through tested filters.
+"""Jinja rendering of decks and job scripts: one environment, StrictUndefined, words only through tested filters.
 
-A LIGGGHTS deck can run shell commands, so nothing from the spec reaches a deck as free text:
-numbers go through :func:`deck_number` / :func:`deck_int`, words through :func:`deck_word`,
-which accepts only ``[A-Za-z0-9_.+-]``.
+A LIGGGHTS deck can run shell commands and a job script is one, so nothing from the spec or the
+command line reaches either as free text. In decks, numbers go through :func:`deck_number` /
+:func:`deck_int` and words through :func:`deck_word` / :func:`deck_path` (only ``[A-Za-z0-9_.+-]``);
+in job scripts, every word goes through :func:`shell_quote` / :func:`shell_join`.
+
+:func:`environment` finds a template by its name in ``templates/decks/`` and ``templates/jobs/`` (a
+name in both folders is refused); :func:`render` renders a deck, :func:`campaign.jobscript.render_job_script`
+a job script.
 """
 from __future__ import annotations
 
 import hashlib
 import math
 import re
+import shlex
+from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -73,24 +80,47 @@ def deck_numbers(values: Any) -> str:
     return " ".join(deck_number(v) for v in values)
 
 
-@lru_cache(maxsize=None)
-def _environment(folder: str) -> jinja2.Environment:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(folder), undefined=jinja2.StrictUndefined,
-                             autoescape=False, keep_trailing_newline=True, trim_blocks=True,
-                             lstrip_blocks=True)
-    env.filters.update(num=deck_number, int=deck_int, word=deck_word, nums=deck_numbers, path=deck_path)
+def shell_quote(value: Any) -> str:
+    """One shell word (``shlex.quote``); refuses newlines and non-strings other than ints."""
+    _defined(value)
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise SpecError(f"job script word expected (a string), got {value!r}")
+    text = str(value)
+    if "\n" in text or "\r" in text or "\0" in text:
+        raise SpecError(f"job script word {text!r} holds a line break; rename the folder or option without it")
+    return shlex.quote(text)
+
+
+def shell_join(words: Iterable[Any]) -> str:
+    """Words joined into one shell command line, each through :func:`shell_quote`."""
+    return " ".join(shell_quote(w) for w in _defined(words))
+
+
+#: The template folders, searched in this order.
+TEMPLATE_FOLDERS = ("decks", "jobs")
+
+
+@lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    """The one Jinja environment of decks and job scripts, with every filter of this module."""
+    folders = [templates_root() / name for name in TEMPLATE_FOLDERS]
+    names = [{p.name for p in folder.glob("*.j2")} for folder in folders]
+    twice = sorted(set.intersection(*names))
+    if twice:
+        raise SpecError(f"template(s) {', '.join(twice)} stand in both {folders[0]} and {folders[1]}; rename one, "
+                        f"a template is found by its name alone")
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(f) for f in folders]),
+                             undefined=jinja2.StrictUndefined, autoescape=False, keep_trailing_newline=True,
+                             trim_blocks=True, lstrip_blocks=True)
+    env.filters.update(num=deck_number, int=deck_int, word=deck_word, nums=deck_numbers, path=deck_path,
+                       shell_quote=shell_quote, shell_join=shell_join)
     return env
-
-
-def deck_environment() -> jinja2.Environment:
-    """The environment for ``templates/decks``."""
-    return _environment(str(templates_root() / "decks"))
 
 
 def render(template_name: str, context: dict[str, Any]) -> str:
     """Render ``templates/decks/<template_name>`` with ``context``; a missing variable is an error."""
     try:
-        return deck_environment().get_template(template_name).render(**context)
+        return environment().get_template(template_name).render(**context)
     except jinja2.UndefinedError as exc:
         raise SpecError(f"template {template_name}: {exc}") from exc
 

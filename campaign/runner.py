@@ -1,4 +1,4 @@
-"""Running one planned run with LIGGGHTS (:func:`run_one`); N at a time is :mod:`campaign.backends.local`.
+"""Running one planned run with LIGGGHTS (:func:`run_one`); N at a time is :mod:`campaign.pool`.
 
 :func:`run_one` is the whole life of one run, whoever calls it (a local worker thread, or a SLURM
 array task through ``campaign run DIR --task-index I``): claim the run under the campaign lock,

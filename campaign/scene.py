@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from campaign.errors import SpecError
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.predict import DEFAULT_MU, required_shake_time_s
+from physics import theory
 
 G = 9.81  # m/s^2
 #: Volume fraction of the loose random packing that `insert/pack` builds before settling.
@@ -115,38 +116,56 @@ class Scene:
         return record
 
 
-def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> Scene:
-    """Derive the scene of a run from its resolved parameters (spec keys and units).
+class _Notes:
+    """The modelling choices (a sentence each, for run.json) and the warnings gathered while building."""
 
-    Raises :class:`SpecError` for combinations that cannot make a valid deck; returns warnings
-    for those that run but fall in a known failure region (no spreading, thin layer...).
-    """
-    si = to_si(params)
-    a, f, S = si["amplitude_m"], si["frequency_hz"], si["section_m2"]
-    d = si["grain_diameter_m"]
-    lx, tray, ly = si["box_width_m"], si["tray_length_m"], si["slice_width_m"]
-    rho = si["grain_density_kg_m3"]
-    omega = 2.0 * math.pi * f
-    period = 1.0 / f
-    gamma = a * omega ** 2 / G
-    inertial = a * omega / math.sqrt(G * d)
-    warnings: list[str] = []
-    choices: dict[str, str] = {}
+    def __init__(self) -> None:
+        self.choices: dict[str, str] = {}
+        self.warnings: list[str] = []
 
-    diameters, fractions = size_distribution(d, si["grain_diameter_rel_spread"], si["size_bins"])
-    d_min, d_max = min(diameters), max(diameters)
-    choices["size_distribution"] = (
+
+class _Sizes(NamedTuple):
+    diameters_m: list[float]
+    mass_fractions: list[float]
+
+    @property
+    def smallest_m(self) -> float:
+        return min(self.diameters_m)
+
+    @property
+    def largest_m(self) -> float:
+        return max(self.diameters_m)
+
+
+def _driving(si: dict[str, Any]) -> dict[str, float]:
+    """The tray's motion: omega, period, Gamma = a omega^2/g and I = a omega/sqrt(g d)."""
+    a, f = si["amplitude_m"], si["frequency_hz"]
+    return {"omega_rad_s": 2.0 * math.pi * f, "period_s": 1.0 / f, "gamma": float(theory.gamma(a, f, G)),
+            "inertial_number": float(theory.inertial_number(a, f, si["grain_diameter_m"], G))}
+
+
+def _sizes(si: dict[str, Any], notes: _Notes) -> _Sizes:
+    """The discrete grain sizes and their mass fractions."""
+    diameters, fractions = size_distribution(si["grain_diameter_m"], si["grain_diameter_rel_spread"],
+                                             si["size_bins"])
+    notes.choices["size_distribution"] = (
         f"{len(diameters)} discrete sizes over d(1 +- {SIZE_TRUNCATION_SIGMA:g} sigma), Gaussian number weights "
         f"(LIGGGHTS 3.8 has no continuous radius distribution)")
+    return _Sizes(diameters, fractions)
 
-    layer_h = S / lx
+
+def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, notes: _Notes) -> float:
+    """Refuse a layer, box, tray or slice that cannot make a valid deck; return the layer's mean height (m)."""
+    d, d_max = si["grain_diameter_m"], sizes.largest_m
+    lx, tray, ly = si["box_width_m"], si["tray_length_m"], si["slice_width_m"]
+    layer_h = si["section_m2"] / lx
     if layer_h < 0.5 * d:
         raise SpecError(f"section_mm2 = {params['section_mm2']:g} mm2 in box_width_mm = {params['box_width_mm']:g} mm "
                         f"gives a layer {layer_h / d:.2f} d thick, less than half a grain; allowed: "
                         f"section_mm2 >= {0.5 * d * lx * 1e6:.3g} mm2 for this box")
     if layer_h < 2.0 * d:
-        warnings.append(f"layer mean height {layer_h / d:.2f} d (< 2 d): a thin layer, where the depth-averaged "
-                        f"spreading law is not expected to hold")
+        notes.warnings.append(f"layer mean height {layer_h / d:.2f} d (< 2 d): a thin layer, where the depth-averaged "
+                              f"spreading law is not expected to hold")
     if lx < 5.0 * d_max:
         raise SpecError(f"box_width_mm = {params['box_width_mm']:g} mm is under 5 of the largest grains "
                         f"({5 * d_max * 1e3:.3g} mm); allowed box_width_mm >= {5 * d_max * 1e3:.3g} mm")
@@ -157,70 +176,111 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> S
     if ly < 1.2 * d_max:
         raise SpecError(f"slice_width_d = {params['slice_width_d']:g} is narrower than the largest grain "
                         f"(1.2 d_max = {1.2 * d_max / d:.3g} d); allowed slice_width_d >= {1.2 * d_max / d:.3g}")
-    if gamma <= si["tray_friction"]:
-        warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= tray_friction = {si['tray_friction']:g}: the slider "
-                        f"model predicts no spreading (beta = 0); the run will measure only mu >= Gamma")
-    else:
-        needed = required_shake_time_s(a, f, S, lx, mu=DEFAULT_MU)
-        if si["shake_s"] < needed:
-            warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
-                            f"(mu = {DEFAULT_MU:g}) needs to leave the box-release transient and fit the W^3 "
-                            f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
+    return layer_h
 
-    t_r = rayleigh_time_s(d_min / 2.0, rho, si["youngs_modulus_pa"], si["poisson_ratio"])
+
+def _check_spreading(si: dict[str, Any], gamma: float, notes: _Notes) -> None:
+    """Warn when the slider model predicts no spreading, or the shaking is too short to measure it."""
+    if gamma <= si["tray_friction"]:
+        notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= tray_friction = {si['tray_friction']:g}: the slider "
+                              f"model predicts no spreading (beta = 0); the run will measure only mu >= Gamma")
+        return
+    needed = required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"],
+                                   mu=DEFAULT_MU)
+    if si["shake_s"] < needed:
+        notes.warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
+                              f"(mu = {DEFAULT_MU:g}) needs to leave the box-release transient and fit the W^3 "
+                              f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
+
+
+def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
+    """The timestep (a fraction of the smallest grain's Rayleigh time, a whole number per frame) and step counts."""
+    t_r = rayleigh_time_s(sizes.smallest_m / 2.0, si["grain_density_kg_m3"], si["youngs_modulus_pa"],
+                          si["poisson_ratio"])
     dt_max = si["timestep_rayleigh_fraction"] * t_r
     fpp = si["frames_per_period"]
-    per_frame = math.ceil(period / (fpp * dt_max))
+    per_frame = math.ceil(period_s / (fpp * dt_max))
     steps_per_period = per_frame * fpp
-    dt = period / steps_per_period
-    choices["timestep"] = (f"{dt:.4g} s = {dt / t_r:.3f} t_R of the smallest grain (limit "
-                           f"{si['timestep_rayleigh_fraction']:g} t_R), shortened to {steps_per_period} steps per "
-                           f"period so frames fall at the same tray phase")
+    dt = period_s / steps_per_period
+    notes.choices["timestep"] = (f"{dt:.4g} s = {dt / t_r:.3f} t_R of the smallest grain (limit "
+                                 f"{si['timestep_rayleigh_fraction']:g} t_R), shortened to {steps_per_period} steps "
+                                 f"per period so frames fall at the same tray phase")
     settle_steps = math.ceil(si["settle_s"] / dt / per_frame) * per_frame
-    n_periods = math.ceil(si["shake_s"] * f - 1e-9)
+    n_periods = math.ceil(si["shake_s"] * si["frequency_hz"] - 1e-9)
     shake_steps = n_periods * steps_per_period
     n_steps = settle_steps + shake_steps
-    thermo_every = max(100, int(round(n_steps / 400, -2)))
+    return {"rayleigh_time_s": t_r, "timestep_s": dt, "steps_per_period": steps_per_period,
+            "dump_every_steps": per_frame, "settle_steps": settle_steps, "shake_steps": shake_steps,
+            "n_steps": n_steps, "shake_start_step": settle_steps,
+            "thermo_every_steps": max(100, int(round(n_steps / 400, -2)))}
 
-    slice_volume = S * ly
+
+def _grains(si: dict[str, Any], sizes: _Sizes, layer_h: float, notes: _Notes) -> dict[str, Any]:
+    """The mass poured into the slice, the grain count it makes, and the height it is poured from."""
+    rho = si["grain_density_kg_m3"]
+    slice_volume = si["section_m2"] * si["slice_width_m"]
     insert_mass = si["packing_fraction"] * slice_volume * rho
-    grain_mass = [rho * math.pi / 6.0 * dd ** 3 for dd in diameters]
-    n_particles = int(round(insert_mass * sum(w / m for w, m in zip(fractions, grain_mass))))
+    grain_mass = [rho * math.pi / 6.0 * dd ** 3 for dd in sizes.diameters_m]
+    n_particles = int(round(insert_mass * sum(w / m for w, m in zip(sizes.mass_fractions, grain_mass))))
     if n_particles < 20:
         raise SpecError(f"the layer holds only {n_particles} grains; raise section_mm2 or slice_width_d "
                         f"(at least 20 grains are needed for a height profile)")
-    insert_h = layer_h * si["packing_fraction"] / INSERT_PACKING + d_max
+    insert_h = layer_h * si["packing_fraction"] / INSERT_PACKING + sizes.largest_m
     t_fall = math.sqrt(2.0 * insert_h / G)
     if si["settle_s"] < 3.0 * t_fall:
-        warnings.append(f"settle_s = {si['settle_s']:g} s is short: grains fall from up to {insert_h * 1e3:.3g} mm "
-                        f"(free fall {t_fall:.3f} s); settle for at least {3 * t_fall:.2f} s")
-    choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
-                            f"(volume fraction {INSERT_PACKING:g}) into the box up to {insert_h * 1e3:.3g} mm")
+        notes.warnings.append(f"settle_s = {si['settle_s']:g} s is short: grains fall from up to "
+                              f"{insert_h * 1e3:.3g} mm (free fall {t_fall:.3f} s); settle for at least "
+                              f"{3 * t_fall:.2f} s")
+    notes.choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
+                                  f"(volume fraction {INSERT_PACKING:g}) into the box up to {insert_h * 1e3:.3g} mm")
+    return {"insert_mass_kg": insert_mass, "n_particles": n_particles, "insert_height_m": insert_h}
 
+
+def _box(si: dict[str, Any], sizes: _Sizes, insert_h: float, notes: _Notes) -> dict[str, Any]:
+    """The simulation domain, the lab frame's plate, the neighbour skin, and the frame's choice."""
+    a, d, d_max = si["amplitude_m"], si["grain_diameter_m"], sizes.largest_m
+    tray, ly = si["tray_length_m"], si["slice_width_m"]
     margin = 4.0 * a + 2.0 * d_max
     half = tray / 2.0 + margin
     domain = {"xlo": -half, "xhi": half, "ylo": 0.0, "yhi": ly, "zlo": 0.0, "zhi": insert_h + 20.0 * d_max}
     plate_half = tray / 2.0 + 2.0 * a + d_max
     plate = {"xlo": -plate_half - a, "xhi": plate_half - a, "ylo": 0.0, "yhi": ly, "z": 0.0}
-    choices["domain"] = (f"x within +-{half * 1e3:.4g} mm (tray ends at +-{tray / 2 * 1e3:.4g} mm), y periodic over "
-                         f"{ly / d:.3g} d, z shrink-wrapped above {domain['zhi'] * 1e3:.3g} mm so no grain is lost")
-    choices["frame"] = ("tray frame: a still floor and the pseudo-force m a w^2 cos(w t) along x, tray at rest at t=0"
-                        if si["frame"] == "tray" else
-                        "lab frame: a plate mesh moving as a(cos(w t) - 1) along x (viblin, phase pi/2), at rest at t=0")
+    notes.choices["domain"] = (f"x within +-{half * 1e3:.4g} mm (tray ends at +-{tray / 2 * 1e3:.4g} mm), y periodic "
+                               f"over {ly / d:.3g} d, z shrink-wrapped above {domain['zhi'] * 1e3:.3g} mm so no grain "
+                               f"is lost")
+    notes.choices["frame"] = (
+        "tray frame: a still floor and the pseudo-force m a w^2 cos(w t) along x, tray at rest at t=0"
+        if si["frame"] == "tray" else
+        "lab frame: a plate mesh moving as a(cos(w t) - 1) along x (viblin, phase pi/2), at rest at t=0")
     skin = 0.5 * d
-    choices["neighbor_skin"] = f"{skin:.3g} m = d/2"
+    notes.choices["neighbor_skin"] = f"{skin:.3g} m = d/2"
+    return {"domain_m": domain, "plate_m": plate, "neighbor_skin_m": skin}
 
+
+def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> Scene:
+    """Derive the scene of a run from its resolved parameters (spec keys and units).
+
+    The steps, in order: the driving, the grain sizes, the geometry checks, the spreading warnings,
+    the timestep and step counts, the grains poured, the domain (each step gives the :class:`Scene`
+    fields it derives); then the cost and the seeds.
+    Raises :class:`SpecError` for combinations that cannot make a valid deck; returns warnings
+    for those that run but fall in a known failure region (no spreading, thin layer...).
+    """
+    si = to_si(params)
+    notes = _Notes()
+    driving = _driving(si)
+    sizes = _sizes(si, notes)
+    layer_h = _check_geometry(params, si, sizes, notes)
+    _check_spreading(si, driving["gamma"], notes)
+    steps = _time_steps(si, sizes, driving["period_s"], notes)
+    grains = _grains(si, sizes, layer_h, notes)
+    box = _box(si, sizes, grains["insert_height_m"], notes)
     rate = throughput if throughput else si["throughput_particle_steps_per_core_s"]
-    est = n_particles * n_steps / rate + 0.4
-    seeds = seeds_for(si["seed"], len(diameters) + 2)
-    return Scene(gamma=gamma, inertial_number=inertial, omega_rad_s=omega, period_s=period,
-                 rayleigh_time_s=t_r, timestep_s=dt, steps_per_period=steps_per_period,
-                 dump_every_steps=per_frame, settle_steps=settle_steps, shake_steps=shake_steps,
-                 n_steps=n_steps, shake_start_step=settle_steps, thermo_every_steps=thermo_every,
-                 n_particles=n_particles, grain_diameters_m=diameters, mass_fractions=fractions,
-                 insert_mass_kg=insert_mass, insert_height_m=insert_h, layer_height_m=layer_h,
-                 domain_m=domain, plate_m=plate, neighbor_skin_m=skin, seeds=seeds,
-                 est_core_seconds=est, choices=choices, warnings=warnings)
+    return Scene(**driving, **steps, **grains, **box, grain_diameters_m=sizes.diameters_m,
+                 mass_fractions=sizes.mass_fractions, layer_height_m=layer_h,
+                 seeds=seeds_for(si["seed"], len(sizes.diameters_m) + 2),
+                 est_core_seconds=grains["n_particles"] * steps["n_steps"] / rate + 0.4,
+                 choices=notes.choices, warnings=notes.warnings)
 
 
 __all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "to_si"]

@@ -15,7 +15,6 @@ with the field, the value, the allowed range with its unit, and what to do.
 """
 from __future__ import annotations
 
-import difflib
 import hashlib
 import itertools
 import json
@@ -28,7 +27,7 @@ from typing import Any
 
 import tomli_w
 
-from campaign.errors import SpecError
+from campaign.errors import SpecError, did_you_mean
 from campaign.parameters import (BY_KEY, DEFAULT_PRESET, MAX_RUNS, PARAMETERS, PRESET_GRIDS, PRESET_NAMES,
                                  PRESETS, Parameter)
 
@@ -69,8 +68,8 @@ class Spec:
 
 
 def _nearest(word: str, options: list[str]) -> str:
-    near = difflib.get_close_matches(word, options, n=1, cutoff=0.5)
-    return f"; did you mean {near[0]!r}?" if near else f"; valid keys are listed in the README (campaign init writes them all)"
+    near = did_you_mean(word, options)
+    return f"; did you mean {near!r}?" if near else "; valid keys are listed in the README (campaign init writes them all)"
 
 
 def check_value(param: Parameter, value: Any, where: str) -> Any:
@@ -159,22 +158,27 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
     return Spec(preset=preset, fixed={k: v for k, v in fixed.items() if k not in grid}, grid=grid)
 
 
-def load_spec(path: Path) -> Spec:
-    """Read and validate a spec file."""
-    path = Path(path)
+def read_toml(path: Path, what: str, how_to_write: str) -> dict[str, Any]:
+    """The TOML document in ``path``; a :class:`SpecError` naming ``what`` (``spec file``, ``cluster profile``)
+    and the file otherwise, with ``how_to_write`` one when it does not exist."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError as exc:
-        raise SpecError(f"spec file {path} does not exist; write one with `campaign init`") from exc
+        raise SpecError(f"{what} {path} does not exist; {how_to_write}") from exc
     except UnicodeDecodeError as exc:
-        raise SpecError(f"spec file {path} is not UTF-8 text") from exc
+        raise SpecError(f"{what} {path} is not UTF-8 text; give the path of a TOML file") from exc
     except OSError as exc:  # a folder, no permission, ...
-        raise SpecError(f"spec file {path} cannot be read ({exc.strerror}); give the path of a TOML file") from exc
+        raise SpecError(f"{what} {path} cannot be read ({exc.strerror or exc}); give the path of a TOML file") from exc
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}; fix that line") from exc
-    return parse_spec(doc, source=str(path))
+        raise SpecError(f"{what} {path}: not valid TOML: {exc}; fix that line") from exc
+
+
+def load_spec(path: Path) -> Spec:
+    """Read and validate a spec file."""
+    path = Path(path)
+    return parse_spec(read_toml(path, "spec file", "write one with `campaign init`"), source=str(path))
 
 
 def run_parameter_hash(params: dict[str, Any]) -> str:

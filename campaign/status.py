@@ -4,7 +4,7 @@ The seam for schedulers is :func:`merge_views`: a run's own ``state.json`` is th
 says done, and when it says failed unless the scheduler has the run queued again or says the task
 was cancelled or timed out (see :data:`SHOWN_OVER_FAILED`); otherwise what a scheduler says of a
 queued, running, cancelled, timed-out or failed task shows through. :func:`scheduler_views` asks
-each backend named in ``scheduler.json`` (``campaign.submit``'s record: the ``backend`` of each of
+each backend named in ``scheduler.json`` (``campaign.submissions``' record: the ``backend`` of each of
 its ``submissions``) for its ``views(layout)``.
 """
 from __future__ import annotations
@@ -109,7 +109,7 @@ def scheduler_views(layout: CampaignLayout) -> tuple[dict[str, SchedulerView], l
         return {}, []
     except json.JSONDecodeError as exc:
         return {}, [f"{layout.scheduler} is not valid JSON ({exc}); scheduler views left out"]
-    if isinstance(record, dict) and isinstance(record.get("submissions"), list):  # campaign.submit's record
+    if isinstance(record, dict) and isinstance(record.get("submissions"), list):  # campaign.submissions' record
         names = sorted({str(s.get("backend", "slurm")) for s in record["submissions"] if isinstance(s, dict)})
     elif isinstance(record, dict):
         names = record.get("backends") or [record.get("backend", "slurm")]

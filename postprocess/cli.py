@@ -1,7 +1,8 @@
 """The ``postprocess`` command line: parses arguments and calls :mod:`postprocess.pipeline`, nothing more.
 
-    postprocess DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1]
+    postprocess campaign DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1]
     postprocess profiles FILE.csv --amplitude-mm A --frequency-hz F --out OUT [--grain-diameter-um 300]
+    postprocess DIR ...            (the same as ``postprocess campaign DIR ...``: campaign is the default)
 
 ``main(argv)`` is callable from tests and returns the exit code: 0 success, 2 bad input (one line
 on stderr naming what is wrong and what to do).
@@ -13,45 +14,71 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from campaign.pipes import reader_went_away
 from campaign.errors import CampaignError
+from campaign.exits import exit_with
 from campaign.layout import CampaignLayout
 from physics.grains import BIN_WIDTH_DIAMETERS
+from postprocess.pipeline import process_campaign, process_profiles
+
+#: The subcommand an argument list that names none runs (``postprocess DIR``).
+DEFAULT_COMMAND = "campaign"
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that raises instead of exiting, so that ``main`` returns 2 with one line."""
+    """argparse that raises instead of exiting (so that ``main`` returns 2 with one line), and that runs
+    ``default_command`` when the arguments do not start with a subcommand or a help option."""
+
+    default_command: str | None = None
+
+    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
+                         namespace: argparse.Namespace | None = None) -> tuple[argparse.Namespace, list[str]]:
+        words = list(sys.argv[1:] if args is None else args)
+        commands = self._subcommands()
+        if self.default_command and not (words and (words[0] in commands or words[0] in ("-h", "--help"))):
+            words.insert(0, self.default_command)
+        return super().parse_known_args(words, namespace)
+
+    def _subcommands(self) -> set[str]:
+        return {name for action in self._actions if isinstance(action, argparse._SubParsersAction)
+                for name in action.choices}
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise _UsageError(f"{message} (see `{self.prog} --help`)")
+        raise _UsageError(self.prog, f"{message} (see `{self.prog} --help`)")
 
 
 class _UsageError(Exception):
-    pass
+    def __init__(self, prog: str, message: str) -> None:
+        super().__init__(message)
+        self.prog = prog
 
 
-def _campaign_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="postprocess", description="h(x,t), W^3 fits and mu_eff for every finished run of a "
-                     "campaign; or `postprocess profiles FILE.csv ...` for measured profiles")
-    parser.add_argument("dir", type=Path, help="campaign folder (written by `campaign plan`)")
-    parser.add_argument("--include-unfinished", action="store_true",
-                        help="also read runs that are not done (running, failed, or without a state file)")
-    parser.add_argument("--force", action="store_true", help="read every run again, changed or not")
-    parser.add_argument("--bin-width-d", type=float, default=BIN_WIDTH_DIAMETERS,
-                        help=f"bin width of h(x) in grain diameters (default {BIN_WIDTH_DIAMETERS:g})")
-    parser.add_argument("--every", type=int, default=1, help="read every N-th frame only (default 1)")
-    return parser
+def _parser() -> _Parser:
+    parser = _Parser(prog="postprocess", description="From a campaign's dumps (or measured profiles) to h(x,t), "
+                     "W^3 fits and mu_eff.", epilog="A campaign folder named like a subcommand is given as "
+                     "`postprocess campaign ./profiles`.")
+    parser.default_command = DEFAULT_COMMAND
+    sub = parser.add_subparsers(dest="command", metavar="{campaign,profiles}")
 
+    p = sub.add_parser("campaign", help="every finished run of a campaign (the default: postprocess DIR)",
+                       description="h(x,t), W^3 fits and mu_eff for every finished run of a campaign")
+    p.add_argument("dir", type=Path, help="campaign folder (written by `campaign plan`)")
+    p.add_argument("--include-unfinished", action="store_true",
+                   help="also read runs that are not done (running, failed, or without a state file)")
+    p.add_argument("--force", action="store_true", help="read every run again, changed or not")
+    p.add_argument("--bin-width-d", type=float, default=BIN_WIDTH_DIAMETERS,
+                   help=f"bin width of h(x) in grain diameters (default {BIN_WIDTH_DIAMETERS:g})")
+    p.add_argument("--every", type=int, default=1, help="read every N-th frame only (default 1)")
+    p.set_defaults(run=_run_campaign)
 
-def _profiles_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="postprocess profiles", description="W^3 law, mu_eff and mu(H) of measured profiles "
-                     "(a CSV with columns t_s, x_m, h_m)")
-    parser.add_argument("file", type=Path)
-    parser.add_argument("--amplitude-mm", type=float, required=True, help="tray amplitude a (mm)")
-    parser.add_argument("--frequency-hz", type=float, required=True, help="tray frequency f (Hz)")
-    parser.add_argument("--out", type=Path, required=True, help="folder for spreading.csv, local_friction.csv, "
-                        "summary.json")
-    parser.add_argument("--grain-diameter-um", type=float, default=300.0, help="grain diameter d (um), default 300")
+    p = sub.add_parser("profiles", help="measured profiles: a CSV with columns t_s, x_m, h_m",
+                       description="W^3 law, mu_eff and mu(H) of measured profiles (a CSV with columns t_s, x_m, h_m)")
+    p.add_argument("file", type=Path)
+    p.add_argument("--amplitude-mm", type=float, required=True, help="tray amplitude a (mm)")
+    p.add_argument("--frequency-hz", type=float, required=True, help="tray frequency f (Hz)")
+    p.add_argument("--out", type=Path, required=True, help="folder for spreading.csv, local_friction.csv, "
+                   "summary.json")
+    p.add_argument("--grain-diameter-um", type=float, default=300.0, help="grain diameter d (um), default 300")
+    p.set_defaults(run=_run_profiles)
     return parser
 
 
@@ -88,8 +115,6 @@ class _Progress:
 
 
 def _run_campaign(args: argparse.Namespace) -> int:
-    from postprocess.pipeline import process_campaign
-
     result = process_campaign(args.dir, include_unfinished=args.include_unfinished, force=args.force,
                               bin_width_d=args.bin_width_d, every=args.every, progress=_Progress())
     if not len(result.table):
@@ -102,8 +127,6 @@ def _run_campaign(args: argparse.Namespace) -> int:
 
 
 def _run_profiles(args: argparse.Namespace) -> int:
-    from postprocess.pipeline import process_profiles
-
     summary = process_profiles(args.file, args.amplitude_mm * 1e-3, args.frequency_hz, args.out,
                                args.grain_diameter_um * 1e-6)
     mu = summary.get("mu_eff")
@@ -112,26 +135,18 @@ def _run_profiles(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    words = list(sys.argv[1:] if argv is None else argv)
-    profiles = bool(words) and words[0] == "profiles" and not (len(words) == 1 and Path("profiles").is_dir())
-    prog = "postprocess profiles" if profiles else "postprocess"
+    prog = "postprocess"
     try:
-        if profiles:
-            code = _run_profiles(_profiles_parser().parse_args(words[1:]))
-        else:
-            code = _run_campaign(_campaign_parser().parse_args(words))
+        args = _parser().parse_args(argv)
+        prog = "postprocess profiles" if args.command == "profiles" else "postprocess"
+        code = args.run(args)
         sys.stdout.flush()  # a closed pipe shows here, where it is handled, not at interpreter exit
         return code
-    except (_UsageError, CampaignError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except _UsageError as exc:
+        print(f"{exc.prog}: error: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return reader_went_away()
-    except OSError as exc:  # a path that is a folder, a file, unwritable, a full disk...
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"{prog}: error: cannot use{where}: {exc.strerror or exc}; check the path and its permissions",
-              file=sys.stderr)
-        return 2
+    except (CampaignError, OSError) as exc:  # OSError: a closed pipe, a path that cannot be used
+        return exit_with(prog, exc)
 
 
 if __name__ == "__main__":

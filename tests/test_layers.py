@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -46,6 +47,17 @@ def tree_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tree
 
 
+def lint_imports_with(tree: Path, module: str, line: str) -> subprocess.CompletedProcess[str]:
+    """``lint-imports`` on ``tree`` with ``line`` added to ``module`` for the time of the check."""
+    path = tree / module
+    original = path.read_text(encoding="utf-8")
+    path.write_text(original + f"\n{line}\n", encoding="utf-8")
+    try:
+        return lint_imports(tree)
+    finally:
+        path.write_text(original, encoding="utf-8")
+
+
 @pytest.mark.parametrize(("module", "bad_import", "broken"), [
     ("physics/theory.py", "import campaign.errors", LAYERS),                  # physics imports the project
     ("physics/measures.py", "from postprocess import spreading", LAYERS),
@@ -59,13 +71,7 @@ def tree_copy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 ])
 def test_each_contract_breaks_when_an_arrow_turns_back(tree_copy: Path, module: str, bad_import: str,
                                                         broken: str) -> None:
-    path = tree_copy / module
-    original = path.read_text(encoding="utf-8")
-    path.write_text(original + f"\n{bad_import}\n", encoding="utf-8")
-    try:
-        done = lint_imports(tree_copy)
-    finally:
-        path.write_text(original, encoding="utf-8")
+    done = lint_imports_with(tree_copy, module, bad_import)
     assert done.returncode == 1, done.stdout + done.stderr
     assert f"{broken} BROKEN" in done.stdout, done.stdout
 
@@ -77,13 +83,7 @@ def test_each_contract_breaks_when_an_arrow_turns_back(tree_copy: Path, module: 
     ("studies/__init__.py", "import postprocess.pipeline"),
 ])
 def test_imports_that_point_down_are_allowed(tree_copy: Path, module: str, allowed_import: str) -> None:
-    path = tree_copy / module
-    original = path.read_text(encoding="utf-8")
-    path.write_text(original + f"\n{allowed_import}\n", encoding="utf-8")
-    try:
-        done = lint_imports(tree_copy)
-    finally:
-        path.write_text(original, encoding="utf-8")
+    done = lint_imports_with(tree_copy, module, allowed_import)
     assert done.returncode == 0, done.stdout + done.stderr
 
 
@@ -122,3 +122,21 @@ def test_the_numpy_and_scipy_check_sees_another_package(tmp_path: Path) -> None:
     found = external_imports_of_physics(tmp_path)
     assert found.pop("pandas") == ["physics.grid"]
     assert set(found) == {"numpy", "scipy"}
+
+
+def test_every_path_docs_architecture_names_exists() -> None:
+    """docs/architecture.md says what lives where: every module and folder it names is there."""
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"`((?:physics|campaign|postprocess|studies|templates|tests|docs)/[\w./-]*)`", text))
+    assert len(named) > 10
+    package = None
+    for line in text.splitlines():  # the table's rows name modules relative to the package of the row above
+        row = re.match(r"^\| (?:`(\w+)/`)? ?\| ([^|]*) \|", line)
+        if row is None:
+            continue
+        package = row.group(1) or package
+        for module in re.findall(r"`([\w/.]+)`", row.group(2)):
+            named.add(f"{package}/{module}")
+    future = {"campaign/backends/pbs.py", "templates/jobs/pbs.sh.j2", "postprocess/readers/<format>.py"}
+    missing = sorted(p for p in named - future if not (ROOT / p.rstrip("/")).exists() and "<" not in p)
+    assert not missing, missing

@@ -146,6 +146,25 @@ def test_a_folder_that_is_not_a_campaign(tmp_path, capsys):
     assert "does not exist; give the folder `campaign plan` wrote" in capsys.readouterr().err
 
 
+def test_campaign_is_the_default_subcommand(tmp_path, capsys, monkeypatch):
+    """``postprocess DIR`` is ``postprocess campaign DIR``; a folder named like a subcommand is given explicitly."""
+    for argv in ([str(tmp_path)], ["campaign", str(tmp_path)]):
+        assert main(argv) == 2
+        assert f"postprocess: error: {tmp_path} is not a planned campaign (no manifest.csv)" in capsys.readouterr().err
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "profiles").mkdir()
+    assert main(["campaign", "profiles"]) == 2
+    assert "profiles is not a planned campaign" in capsys.readouterr().err
+    assert main(["profiles"]) == 2
+    assert "postprocess profiles: error: the following arguments are required: file" in capsys.readouterr().err
+    assert main([]) == 2
+    assert "the following arguments are required: dir (see `postprocess campaign --help`)" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stopped:
+        main(["--help"])
+    assert stopped.value.code == 0
+    assert "{campaign,profiles}" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("args, message", [
     (["--bin-width-d", "0.5"], "--bin-width-d 0.5 is not allowed; it must be >= 1 grain diameter"),
     (["--every", "0"], "--every 0 is not allowed; it must be a whole number >= 1"),

@@ -84,3 +84,20 @@ def test_frames_differ_only_in_floor_and_vibration_blocks():
     assert "viblin axis 1.0 0.0 0.0 order 1 amplitude 0.00039 phase 1.57079632679" in lab
     assert "mesh/surface/planar file plate.stl" in lab and "primitive type 2 zplane" not in lab
     assert "shell" not in tray and "shell" not in lab
+
+
+def test_one_environment_renders_decks_and_job_scripts_and_refuses_a_name_in_both(tmp_path, monkeypatch):
+    from campaign import render as rendering
+    env = rendering.environment()
+    assert env.get_template("tray.liggghts.j2") and env.get_template("slurm.sh.j2")
+    assert {"num", "int", "word", "nums", "path", "shell_quote", "shell_join"} <= set(env.filters)
+    for folder in ("decks", "jobs"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "base.j2").write_text("x")
+    monkeypatch.setattr(rendering, "templates_root", lambda: tmp_path)
+    rendering.environment.cache_clear()
+    try:
+        with pytest.raises(SpecError, match=r"template\(s\) base.j2 stand in both .*decks and .*jobs; rename one"):
+            rendering.environment()
+    finally:
+        rendering.environment.cache_clear()

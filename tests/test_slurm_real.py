@@ -9,17 +9,20 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from campaign import shell
-from campaign.backends.base import SubmitOptions
+from campaign.backends.base import JobArray
 from campaign.backends.slurm import SlurmBackend, TaskRecord
 from campaign.cli import main
+from campaign.cluster import SubmitOptions
+from campaign.errors import RunError
 from campaign.layout import CampaignLayout
 from campaign.state import read_state
-from campaign.submit import read_submissions
+from campaign.submissions import read_submissions
 from conftest import break_with_unknown_command, plan_smoke
 
 pytestmark = pytest.mark.slurm
@@ -167,7 +170,8 @@ def test_real_states_of_a_trivial_array_and_mpi_inside_a_task(slurm_cluster, tmp
     fake.chmod(0o755)
     layout = CampaignLayout(root)
     backend = SlurmBackend(command=[str(fake)])
-    job_id = backend.submit(layout, ["r0", "r1", "r2"], SubmitOptions(ranks=2))
+    (submission,) = backend.submit(layout, ["r0", "r1", "r2"], SubmitOptions(ranks=2))
+    job_id = submission.job_id
     wait_for(lambda: (v := backend.views(layout).get("r2")) is not None and v.state == "running", "task 2's start")
     shell.run(["scancel", f"{job_id}_2"], check=True)
     records = job_ended(layout, job_id, 3)
@@ -185,3 +189,44 @@ def test_real_states_of_a_trivial_array_and_mpi_inside_a_task(slurm_cluster, tmp
                     "three jobcomp lines", timeout_s=30)
     assert sorted((r.task_index, r.slurm_state) for r in comp) == [(0, "COMPLETED"), (1, "FAILED"), (2, "CANCELLED")]
     assert Path(slurm_cluster.conf).is_file()
+
+
+class _TwoArrays(SlurmBackend):
+    """SLURM with the runs of one submission split into two job arrays (the seam `arrays` is for); the second
+    one may ask for a partition the cluster does not have, which sbatch refuses."""
+
+    def __init__(self, *args, second_partition: str | None = None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.second_partition = second_partition
+
+    def arrays(self, layout, tasks, options):
+        first, second = dict(list(tasks.items())[:2]), dict(list(tasks.items())[2:])
+        return [JobArray(first, options), JobArray(second, replace(options, partition=self.second_partition))]
+
+
+def test_one_submission_records_each_of_its_arrays(slurm_cluster, tmp_path):
+    """The generic flow queues and records every array of a submission, numbered in turn; when sbatch refuses
+    an array, the ones queued before it stay on record and nothing is recorded for it."""
+    root = tmp_path / "camp"
+    root.mkdir()
+    (root / "manifest.csv").write_text("run_id\nr0\nr1\nr2\nr3\n")
+    fake = tmp_path / "fake-campaign"
+    fake.write_text("#!/bin/bash\nexit 0\n")
+    fake.chmod(0o755)
+    layout = CampaignLayout(root)
+    backend = _TwoArrays(command=[str(fake)])
+    first, second = backend.submit(layout, ["r0", "r1", "r2"], SubmitOptions())
+    assert (first.number, first.tasks, second.number, second.tasks) == (1, {0: "r0", 1: "r1"}, 2, {2: "r2"})
+    assert first.job_id != second.job_id and read_submissions(layout) == [first, second]
+    assert "#SBATCH --array=0-1\n" in (root / first.script).read_text()
+    assert "#SBATCH --array=2\n" in (root / second.script).read_text()
+    for submission in (first, second):
+        job_ended(layout, submission.job_id, len(submission.tasks))
+    assert {r: v.state for r, v in backend.views(layout).items()} == {"r0": "done", "r1": "done", "r2": "done"}
+
+    refused = _TwoArrays(command=[str(fake)], second_partition="no-such-partition")
+    with pytest.raises(RunError, match="sbatch --parsable .* exited with 1: .*[Pp]artition"):
+        refused.submit(layout, ["r0", "r1", "r3"], SubmitOptions())
+    recorded = read_submissions(layout)
+    assert [s.number for s in recorded] == [1, 2, 3] and recorded[-1].tasks == {0: "r0", 1: "r1"}
+    job_ended(layout, recorded[-1].job_id, 2)

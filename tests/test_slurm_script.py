@@ -13,14 +13,14 @@ from pathlib import Path
 import pytest
 
 from campaign import __version__, shell
-from campaign.backends.base import SubmitOptions
 from campaign.backends.slurm import SlurmBackend, array_spec, expand_array_indices, job_name, sbatch_directives
 from campaign.cli import main
-from campaign.cluster import parse_profile, resolve_options
+from campaign.cluster import SubmitOptions, parse_profile, resolve_options
 from campaign.errors import LayoutError, SpecError
+from campaign.jobscript import JobScript, campaign_command, render_job_script, task_command
 from campaign.layout import CampaignLayout
-from campaign.submit import (JobScript, campaign_command, render_job_script, select_runs, shell_join, shell_quote,
-                             task_command)
+from campaign.render import shell_join, shell_quote
+from campaign.submit import select_runs
 
 GOLDEN = Path(__file__).parent / "golden" / "jobs"
 SCRATCH = "/scratch/sand/camp"
@@ -133,9 +133,8 @@ def test_rendered_scripts_are_valid_bash():
 def test_missing_template_variable_is_an_error():
     import jinja2
 
-    from campaign.submit import _environment
-    from campaign.templates import templates_root
-    template = _environment(str(templates_root() / "jobs")).get_template("slurm.sh.j2")
+    from campaign.render import environment
+    template = environment().get_template("slurm.sh.j2")
     with pytest.raises(jinja2.UndefinedError, match="directives"):
         template.render(campaign_dir="/x", number=1, tasks={0: "r"}, run_command=["c"], modules=[], version="v")
     with pytest.raises(SpecError, match="template 'pbs.sh.j2' is not in"):
@@ -216,7 +215,7 @@ def test_submit_refuses_bad_options_with_exit_2(tmp_path, capsys):
 
 
 def test_scheduler_json_records_are_read_back(tmp_path):
-    from campaign.submit import Submission, read_submissions, record_submission
+    from campaign.submissions import Submission, read_submissions, record_submission
     layout = fake_campaign(tmp_path / "camp")
     first = Submission("slurm", "12", 1, "jobs/submit-1.sh", "2024-01-01T00:00:00+00:00", {0: "a", 3: "d"},
                        {"ranks": 1})

@@ -19,7 +19,7 @@ from campaign.backends.slurm import (SlurmBackend, TaskRecord, merge_records, pa
 from campaign.errors import RunError
 from campaign.layout import CampaignLayout
 from campaign.state import RunState
-from campaign.submit import Submission, record_submission
+from campaign.submissions import Submission, record_submission
 
 SQUEUE = """\
 1|2|CANCELLED|None
@@ -213,7 +213,7 @@ def test_no_submission_means_no_scheduler_call(tmp_path, fake_slurm):
 
 
 def test_submit_refuses_indices_above_max_array_size(tmp_path, fake_slurm):
-    from campaign.backends.base import SubmitOptions
+    from campaign.cluster import SubmitOptions
     fake = fake_slurm("", max_array_size=3)
     layout = campaign_with_submissions(tmp_path / "camp")
     backend = SlurmBackend(command=["c"])
@@ -227,7 +227,8 @@ def test_only_failed_settles_a_running_state_whose_task_timed_out(tmp_path, fake
     """A task killed at its time limit (or with its node) leaves ``running`` on node-3; the resubmitted
     task must not find it "running elsewhere", so submit records the end the runner could not."""
     from campaign.state import read_state, write_state
-    from campaign.submit import read_submissions, submit_campaign
+    from campaign.submissions import read_submissions
+    from campaign.submit import submit_campaign
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     layout = campaign_with_submissions(tmp_path / "camp")
     write_state(layout.run("r0"), RunState(run_id="r0", state="running", attempt=1, host="node-3", runner_pid=5))

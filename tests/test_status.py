@@ -51,8 +51,11 @@ def test_merge_without_views_keeps_own_states_and_names_other_hosts():
 def test_scheduler_views_come_from_the_backends_named_in_scheduler_json(tmp_path):
     layout = CampaignLayout(tmp_path)
     assert scheduler_views(layout) == ({}, [])
-    layout.scheduler.write_text(json.dumps({"backend": "local"}))
+    layout.scheduler.write_text(json.dumps({"schema": 1, "submissions": []}))
     assert scheduler_views(layout) == ({}, [])
+    layout.scheduler.write_text(json.dumps({"backend": "pbs"}))  # a scheduler this installation does not know
+    assert scheduler_views(layout) == ({}, ["the pbs backend's view is left out: scheduler 'pbs' is not known; "
+                                            "choose one of slurm"])
     layout.scheduler.write_text("{broken")
     views, notes = scheduler_views(layout)
     assert views == {} and "not valid JSON" in notes[0]

@@ -1,20 +1,26 @@
-"""Execution backends, registered explicitly: one line per backend, imported only when asked for."""
+"""The schedulers ``campaign submit`` can queue runs with, registered explicitly: one line each.
+
+A scheduler is a :class:`campaign.backends.base.Scheduler` in a module of its own, imported only
+when asked for (:func:`get_backend`). A new one (PBS, ...) is one module and one line here.
+"""
 from __future__ import annotations
 
 from importlib import import_module
+from typing import TYPE_CHECKING, Any
 
-from campaign.backends.base import Backend, SchedulerView, SubmitOptions
 from campaign.errors import SpecError
+
+if TYPE_CHECKING:  # the registry itself imports no scheduler
+    from campaign.backends.base import Scheduler
 
 _REGISTRY: dict[str, str] = {}
 
 
 def register_backend(name: str, target: str) -> None:
-    """Register ``target`` (``"module:Class"``) under ``name``."""
+    """Register ``target`` (``"module:Class"``, a :class:`~campaign.backends.base.Scheduler`) under ``name``."""
     _REGISTRY[name] = target
 
 
-register_backend("local", "campaign.backends.local:LocalBackend")
 register_backend("slurm", "campaign.backends.slurm:SlurmBackend")
 
 
@@ -22,8 +28,8 @@ def backend_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def get_backend(name: str, **kwargs) -> Backend:
-    """An instance of the backend registered as ``name``."""
+def get_backend(name: str, **kwargs: Any) -> "Scheduler":
+    """An instance of the scheduler registered as ``name``."""
     try:
         module_name, class_name = _REGISTRY[name].split(":")
     except KeyError as exc:
@@ -31,4 +37,4 @@ def get_backend(name: str, **kwargs) -> Backend:
     return getattr(import_module(module_name), class_name)(**kwargs)
 
 
-__all__ = ["Backend", "SchedulerView", "SubmitOptions", "backend_names", "get_backend", "register_backend"]
+__all__ = ["backend_names", "get_backend", "register_backend"]

@@ -1,11 +1,13 @@
-"""The SLURM backend: a campaign's unfinished runs as one job array, and SLURM's view of its tasks.
+"""The SLURM scheduler: the hooks of :class:`campaign.backends.base.Scheduler`, and SLURM's view of its tasks.
 
-``submit`` renders ``templates/jobs/slurm.sh.j2`` into ``DIR/jobs/submit-<n>.sh`` (one array task per
-run, ``--array`` indices = manifest row indices), queues it with ``sbatch --parsable`` and records it in
-``DIR/scheduler.json``. ``views`` reads, for the recorded array jobs, ``squeue -t all -r`` (queued,
-running and recently ended tasks), ``scontrol -o show job`` (exit codes) and, where SLURM writes one,
-the ``jobcomp/filetxt`` file (one permanent line per ended task; it keeps tasks that ended before
-their run wrote a state: TIMEOUT, CANCELLED, NODE_FAIL).
+The generic flow (script, queue, job id, record) is the base class's. Here: the job script is
+``templates/jobs/slurm.sh.j2`` with ``#SBATCH`` directives (:func:`sbatch_directives`; one array task
+per run, ``--array`` indices = manifest row indices), queued with ``sbatch --parsable``
+(:func:`parse_sbatch_job_id`), refused beforehand when a row is above the cluster's ``MaxArraySize``.
+``views`` reads, for the recorded array jobs, ``squeue -t all -r`` (queued, running and recently ended
+tasks), ``scontrol -o show job`` (exit codes) and, where SLURM writes one, the ``jobcomp/filetxt``
+file (one permanent line per ended task; it keeps tasks that ended before their run wrote a state:
+TIMEOUT, CANCELLED, NODE_FAIL).
 
 Every parser here is a pure function of the programs' text, tested on real output; every program
 runs through :func:`campaign.shell.run`.
@@ -13,17 +15,17 @@ runs through :func:`campaign.shell.run`.
 from __future__ import annotations
 
 import re
-import shutil
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
 
 from campaign import shell
-from campaign.backends.base import SchedulerView, SubmitOptions
-from campaign.cluster import ClusterProfile
+from campaign.backends.base import JobArray, Scheduler, SchedulerView
 from campaign.errors import RunError, SpecError
 from campaign.layout import CampaignLayout
+from campaign.render import shell_quote
+from campaign.submissions import Submission, read_submissions
 
 #: SLURM job states -> the view's words (states a task can be in; see ``man squeue``, JOB STATE CODES).
 STATE_WORDS: dict[str, str] = {
@@ -39,7 +41,6 @@ STATE_WORDS: dict[str, str] = {
 #: A jobcomp line older than its recorded submission by more than this belongs to an earlier job
 #: that had the same id (job ids restart when a controller's state is wiped, and wrap around).
 JOBCOMP_CLOCK_SLACK = timedelta(minutes=5)
-SCRIPT_TEMPLATE = "slurm.sh.j2"
 
 
 @dataclass(frozen=True)
@@ -129,8 +130,6 @@ def sbatch_directives(*, name: str, array: str, ranks: int, workdir: Path, logs:
     ``--ntasks=ranks`` on one node: the run's ``mpirun -np ranks`` finds its slots in the allocation.
     Output goes to ``logs/<array job id>_<task index>.out`` and ``.err``.
     """
-    from campaign.submit import shell_quote
-
     words = [f"--job-name={name}", f"--array={array}", "--nodes=1", f"--ntasks={ranks}", "--cpus-per-task=1"]
     if time_limit:
         words.append(f"--time={time_limit}")
@@ -244,74 +243,43 @@ def merge_records(live: list[TaskRecord], exits: list[TaskRecord], permanent: li
     return by_task
 
 
-class SlurmBackend:
+class SlurmBackend(Scheduler):
     """Runs as SLURM array tasks; see the module docstring."""
 
     name = "slurm"
+    template = "slurm.sh.j2"
+    programs = ("sbatch", "squeue", "scontrol")
 
-    def __init__(self, profile: ClusterProfile | None = None, command: list[str] | None = None) -> None:
-        from campaign.submit import campaign_command
-        self.profile = profile or ClusterProfile(source="no cluster profile")
-        self.command = command or campaign_command()
+    # --- the hooks of the submit flow ----------------------------------------------------------------
+    def directives(self, layout: CampaignLayout, array: JobArray) -> list[str]:
+        options = array.options
+        return sbatch_directives(name=job_name(layout), array=array_spec(array.tasks, options.throttle),
+                                 ranks=options.ranks, workdir=layout.root, logs=layout.job_logs_dir,
+                                 time_limit=options.time_limit, partition=options.partition,
+                                 account=options.account, extra_args=options.extra_args)
 
-    def is_present(self) -> bool:
-        return all(shutil.which(p) is not None for p in ("sbatch", "squeue", "scontrol"))
+    def submit_command(self, script: Path, earlier: Sequence[Submission]) -> list[str]:
+        return ["sbatch", "--parsable", str(script)]
 
-    # --- submit -----------------------------------------------------------------------------------
-    def render(self, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions,
-               number: int | None = None) -> str:
-        """The job script for ``run_ids`` (the ``number``-th submission; default: the next one)."""
-        from campaign.submit import JobScript, next_submission_number, render_job_script, task_command, task_indices
+    def parse_job_id(self, stdout: str) -> str:
+        return parse_sbatch_job_id(stdout)
 
-        root = layout.root.absolute()
-        tasks = task_indices(layout, run_ids)
-        directives = sbatch_directives(name=job_name(layout), array=array_spec(tasks, options.throttle),
-                                       ranks=options.ranks, workdir=root,
-                                       logs=CampaignLayout(root).job_logs_dir, time_limit=options.time_limit,
-                                       partition=options.partition, account=options.account,
-                                       extra_args=options.extra_args)
-        script = JobScript(campaign_dir=str(root), number=number or next_submission_number(layout), tasks=tasks,
-                           run_command=task_command(self.command, root, options.ranks),
-                           modules=list(self.profile.modules), directives=directives)
-        return render_job_script(SCRIPT_TEMPLATE, script)
-
-    def submit(self, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions) -> str:
-        """Write ``DIR/jobs/submit-<n>.sh``, queue it, record it in ``scheduler.json``; return the job id."""
-        from campaign import atomic
-        from campaign.submit import Submission, next_submission_number, record_submission, task_indices, utc_now
-
-        tasks = task_indices(layout, run_ids)
-        self._check_array_size(max(tasks))
-        number = next_submission_number(layout)
-        text = self.render(layout, run_ids, options, number=number)
-        path = layout.job_script(number)
-        layout.job_logs_dir.mkdir(parents=True, exist_ok=True)  # SLURM does not create output folders
-        atomic.write_text(path, text)
-        path.chmod(0o755)
-        submitted_at = utc_now()
-        done = shell.run(["sbatch", "--parsable", str(path)], cwd=layout.root, timeout=120, check=True)
-        job_id = parse_sbatch_job_id(done.stdout)
-        record_submission(layout, Submission(backend=self.name, job_id=job_id, number=number,
-                                             script=str(path.relative_to(layout.root)), submitted_at=submitted_at,
-                                             tasks=tasks, options=asdict(options)))
-        return job_id
-
-    def config(self) -> dict[str, str]:
-        """The controller's configuration (``scontrol show config``)."""
-        return parse_config(shell.run(["scontrol", "show", "config"], timeout=60, check=True).stdout)
-
-    def _check_array_size(self, max_index: int) -> None:
+    def check(self, layout: CampaignLayout, arrays: Sequence[JobArray]) -> None:
+        """Refuse a task index at or above the cluster's ``MaxArraySize`` (sbatch would refuse the array)."""
         limit = self.config().get("MaxArraySize", "")
+        max_index = max(max(array.tasks) for array in arrays)
         if limit.isdigit() and max_index >= int(limit):
             raise RunError(f"manifest row {max_index} is above this cluster's array task limit "
                            f"(MaxArraySize = {limit}, so indices 0-{int(limit) - 1}); split the campaign into "
                            f"specs of at most {limit} runs, or ask the administrators to raise MaxArraySize")
 
+    def config(self) -> dict[str, str]:
+        """The controller's configuration (``scontrol show config``)."""
+        return parse_config(shell.run(["scontrol", "show", "config"], timeout=60, check=True).stdout)
+
     # --- views ----------------------------------------------------------------------------------
     def task_records(self, layout: CampaignLayout) -> dict[tuple[str, int], TaskRecord]:
         """SLURM's record of every task of this campaign's recorded array jobs."""
-        from campaign.submit import read_submissions
-
         submissions = [s for s in read_submissions(layout) if s.backend == self.name]
         if not submissions:
             return {}
@@ -341,8 +309,6 @@ class SlurmBackend:
 
     def views(self, layout: CampaignLayout) -> dict[str, SchedulerView]:
         """SLURM's view of each run in its latest recorded submission (a run SLURM has forgotten is left out)."""
-        from campaign.submit import read_submissions
-
         records = self.task_records(layout)
         latest: dict[str, tuple[str, int]] = {}
         for submission in read_submissions(layout):

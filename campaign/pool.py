@@ -1,22 +1,19 @@
-"""The local backend: runs on this machine, N at a time, each through :func:`campaign.runner.run_one`.
+"""``campaign run DIR``: the local pool runs a campaign on this machine, N runs at a time.
 
-Worker threads take runs from one queue, longest first (by ``est_core_seconds``, which shortens
-the campaign when runs differ in size); the main thread only watches: it turns SIGINT/SIGTERM/SIGHUP into
-a stop request, and shows progress. All state handling is in :func:`campaign.runner.run_one`, the
-same code a SLURM array task runs.
+Each run goes through :func:`campaign.runner.run_one`, the same code a SLURM array task runs, in a
+:class:`concurrent.futures.ThreadPoolExecutor` of ``jobs`` workers, longest run first (by
+``est_core_seconds``, which shortens the campaign when runs differ in size). The main thread only
+watches: it turns SIGINT/SIGTERM/SIGHUP into a stop request (runs not yet started then never start)
+and shows progress. All state handling is in :func:`campaign.runner.run_one`.
 """
 from __future__ import annotations
 
-import os
-import shutil
-import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 
-from campaign.backends.base import SchedulerView, SubmitOptions
 from campaign.calibrate import write_calibration
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
@@ -24,7 +21,6 @@ from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
 from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, kept_finished,
                              run_one, select_run_ids, stop_on_signals)
 from campaign.state import DONE, FAILED, RunState, hostname, read_state, utc_now
-
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
 MAIN_WAKE_S = 0.2
@@ -128,9 +124,10 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
 
     Done runs are left alone, failed ones too unless ``retry_failed`` (interrupted runs are always
     taken up again), and runs that another live runner holds are skipped. SIGINT/SIGTERM stop every
-    run of this call cleanly (they end ``failed``, cause ``interrupted``). A run whose files are missing
-    or damaged fails on its own (cause ``missing_deck``, or ``runner_error`` naming the file) and the
-    others go on. Writes calibration.json.
+    run of this call cleanly (they end ``failed``, cause ``interrupted``) and no further run starts. A run
+    whose files are missing or damaged fails on its own (cause ``missing_deck``, or ``runner_error``
+    naming the file) and the others go on; a bug in one run stops the others and is raised. Writes
+    calibration.json.
     """
     check_run_options(jobs=jobs, ranks=ranks, timeout_s=timeout_s)
     layout.require()
@@ -146,44 +143,32 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
                    work, n_steps, reporter or PlainReporter())
     result = CampaignResult()
     stop = stop or StopRequest()
-    queue: deque[str] = deque(todo)
     errors: list[BaseException] = []
-    n_workers = min(jobs or default_jobs(ranks), len(todo))
-    workers_left = [n_workers]
-    all_ended = threading.Event()
 
-    def take_runs() -> None:
+    def one_run(run_id: str) -> None:
+        if stop.is_set():  # stopped before this run's turn came: it never starts
+            return
         try:
-            while not stop.is_set():
-                try:
-                    run_id = queue.popleft()
-                except IndexError:
-                    return
-                try:
-                    outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
-                                      stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
-                except LayoutError as exc:  # a damaged file of this run only: it fails, the others go on
-                    outcome = RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(),
-                                                                cause="runner_error", reason=str(exc),
-                                                                finished_at=utc_now()))
-                result.outcomes.append(outcome)
-                watch.finished(outcome)
+            outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
+                              stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
+        except LayoutError as exc:  # a damaged file of this run only: it fails, the others go on
+            outcome = RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(),
+                                                        cause="runner_error", reason=str(exc), finished_at=utc_now()))
         except BaseException as exc:  # a bug: run_one recorded it in the run's state; stop the other runs too
-            errors.append(exc)
-            stop.set(f"stopped because another run raised {exc!r}")
-        finally:
             with watch.lock:
-                workers_left[0] -= 1
-                if workers_left[0] == 0:
-                    all_ended.set()
+                errors.append(exc)
+            stop.set(f"stopped because another run raised {exc!r}")
+            return
+        with watch.lock:
+            result.outcomes.append(outcome)
+        watch.finished(outcome)
 
-    if n_workers == 0:
-        all_ended.set()
-    with stop_on_signals(stop):
-        for i in range(n_workers):
-            threading.Thread(target=take_runs, name=f"campaign-worker-{i}", daemon=True).start()
+    with stop_on_signals(stop), ThreadPoolExecutor(max_workers=max(1, min(jobs or default_jobs(ranks), len(todo))),
+                                                   thread_name_prefix="campaign-worker") as pool:
+        pending = {pool.submit(one_run, run_id) for run_id in todo}  # queued, and so started, longest first
         last_update = time.monotonic()
-        while not all_ended.wait(min(poll_s, MAIN_WAKE_S)):  # signal handlers run when this thread wakes
+        while pending:  # signal handlers run when this thread wakes
+            _, pending = wait(pending, timeout=min(poll_s, MAIN_WAKE_S))
             if time.monotonic() - last_update >= poll_s:
                 last_update = time.monotonic()
                 watch.update()
@@ -193,23 +178,3 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
         raise errors[0]
     result.stopped_by = stop.cause if stop.is_set() else None
     return result
-
-
-class LocalBackend:
-    """This machine: ``submit`` runs the given runs now, in this process, and returns when they end."""
-
-    name = "local"
-
-    def is_present(self) -> bool:
-        return shutil.which("liggghts") is not None
-
-    def submit(self, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions) -> str:
-        if options.dry_run:
-            return (f"{sys.executable} -m campaign.cli run {layout.root} --ranks {options.ranks} "
-                    f"--only {' '.join(run_ids)}")
-        run_campaign(layout, ranks=options.ranks, only=run_ids, jobs=options.throttle)
-        return f"local:{os.getpid()}"
-
-    def views(self, layout: CampaignLayout) -> dict[str, SchedulerView]:
-        """Nothing beyond the runs' own state files, which are the local record."""
-        return {}
