@@ -247,14 +247,14 @@ def test_friction_laws_of_eqs_10_and_11() -> None:
     assert law(1.0) == pytest.approx(0.6)
     assert law(7.8 * d) == pytest.approx(0.6 + (0.37 - 0.6) / math.e)
     i = float(theory.inertial_number(AMPLITUDE_M, FREQUENCY_HZ, d))
-    eq11 = frictionlaws.InertialHeightFriction.from_driving(AMPLITUDE_M, FREQUENCY_HZ, d)
-    assert eq11.inertial_number == pytest.approx(i)
-    assert eq11.mu_inf == pytest.approx(0.67 - 0.22 * (i - 1.5) ** 2)
+    eq10 = frictionlaws.InertialHeightFriction.from_driving(AMPLITUDE_M, FREQUENCY_HZ, d)
+    assert eq10.inertial_number == pytest.approx(i)
+    assert eq10.mu_inf == pytest.approx(0.67 - 0.22 * (i - 1.5) ** 2)
     heights = np.linspace(0, 5e-3, 7)
     zeta = frictionlaws.height_factor(heights / d)
-    np.testing.assert_allclose(eq11(heights), 0.37 + (eq11.mu_inf - 0.37) * zeta)  # Eq. (11)
-    np.testing.assert_allclose(eq11(heights), frictionlaws.height_friction(heights, eq11.mu_inf,
-                                                                           grain_diameter_m=d))  # = Eq. (10)
+    np.testing.assert_allclose(eq10(heights), 0.37 + (eq10.mu_inf - 0.37) * zeta)  # Eq. (10)
+    np.testing.assert_allclose(eq10(heights), frictionlaws.height_friction(heights, eq10.mu_inf,
+                                                                           grain_diameter_m=d))  # = Eq. (9), mu_inf = mu_P(I)
     assert frictionlaws.deep_layer_friction(1.5) == pytest.approx(0.67)
     assert isinstance(law, frictionlaws.FrictionLaw)
     assert frictionlaws.ConstantFriction(0.5)(heights).tolist() == [0.5] * 7
@@ -271,7 +271,7 @@ def test_a_flat_friction_law_gives_the_constant_mu_result() -> None:
         np.testing.assert_allclose(same.width_m, constant.width_m, rtol=1e-12)
 
 
-def test_thin_layers_slip_more_with_eq_10() -> None:
+def test_thin_layers_slip_more_with_eq_9() -> None:
     # mu(H) < mu_inf, so the layer spreads faster; with mu(H) the local W^3 slope follows
     # 72 S U(mu(H(t))) adiabatically once the shape is parabolic.
     x = grid(48, half_length_m=0.08)

@@ -1,4 +1,4 @@
-"""beta(Gamma/mu), Eq. (9) and its inverse, against independent references."""
+"""beta(Gamma/mu), Eq. (8) and its inverse, against independent references."""
 from __future__ import annotations
 
 import math
