@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--expect-run-id", default=None, metavar="RUN_ID",
                    help="with --task-index: the run the task was submitted for (found by id if rows moved)")
     p.add_argument("--retry-failed", action="store_true")
+    p.add_argument("--rerun", nargs="+", metavar="RUN_ID", default=[],
+                   help="discard these runs' outputs (done, damaged or failed) and run them again")
     p.add_argument("--timeout", type=float, default=None, help="seconds per run")
     p.add_argument("--json-progress", action="store_true")
 
@@ -88,6 +90,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         layout = CampaignLayout(args.dir).require()
         if args.expect_run_id is not None and args.task_index is None:
             raise SpecError("--expect-run-id goes with --task-index (job arrays); to run one run use --only RUN_ID")
+        if args.task_index is not None and args.rerun:
+            raise SpecError("--rerun goes with a campaign run, not with --task-index (job arrays); "
+                            "run `campaign run DIR --rerun RUN_ID` on the login node")
         if args.task_index is not None:
             outcome = run_task(layout, args.task_index, ranks=args.ranks, timeout_s=args.timeout,
                                retry_failed=args.retry_failed, expect_run_id=args.expect_run_id)
@@ -95,9 +100,9 @@ def _dispatch(args: argparse.Namespace) -> int:
                   f"{': ' + (outcome.state.reason or '') if outcome.ran else ' (' + outcome.note + ')'}")
             return 1 if outcome.ran and outcome.state.state != "done" else 0
         result = run_campaign(layout, jobs=args.jobs, ranks=args.ranks, only=args.only,
-                              retry_failed=args.retry_failed, timeout_s=args.timeout,
+                              retry_failed=args.retry_failed, timeout_s=args.timeout, rerun=args.rerun,
                               reporter=make_reporter(json_lines=args.json_progress))
-        return 1 if result.ran("failed") else 0
+        return 1 if result.ran("failed") or result.damaged else 0
     if args.command == "status":
         from campaign.layout import CampaignLayout
         from campaign.status import collect_status, format_table, status_json

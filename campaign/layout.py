@@ -19,13 +19,16 @@
         plate.stl          lab frame only: the tray mesh
         run.json           every resolved parameter, derived scene numbers, provenance
         state.json         planned | running | done | failed, written atomically
+        state.json.damaged a damaged state file, set aside when the state was rebuilt from the outputs
         screen.txt         LIGGGHTS screen output
         log.liggghts       LIGGGHTS log
         dumps/dump.<step>.txt   text dumps of the shaking phase
       results/
-        runs.csv           one row per processed run
+        runs.csv           one row per processed run (every done run, those no longer planned marked)
         <run_id>/          per-run results of postprocess (ResultPaths):
           spreading.csv, local_friction.csv, profiles.csv, summary.json
+        variants/<options>/   the same for postprocess options other than the defaults (every4_bin3d):
+                           written beside, so that no option ever replaces the default results
 """
 from __future__ import annotations
 
@@ -49,6 +52,7 @@ JOBS = "jobs"
 LOCK = ".campaign.lock"
 RUNS = "runs"
 RESULTS = "results"
+VARIANTS = "variants"
 
 DECK = "in.liggghts"
 PLATE = "plate.stl"
@@ -88,6 +92,11 @@ class RunPaths:
         return self.root / STATE
 
     @property
+    def damaged_state(self) -> Path:
+        """Where a damaged state file is kept when the run's state is rebuilt from its outputs."""
+        return self.root / f"{STATE}.damaged"
+
+    @property
     def screen(self) -> Path:
         return self.root / SCREEN
 
@@ -109,10 +118,18 @@ class RunPaths:
         return sorted(self.dumps.glob("dump.*.txt*"), key=step)
 
     def read_run_json(self) -> dict[str, Any]:
+        """run.json as a dictionary; :class:`LayoutError` naming the file if it is missing or damaged."""
+        again = "plan the campaign again (campaign plan SPEC --out DIR) to write it anew"
         try:
-            return json.loads(self.run_json.read_text(encoding="utf-8"))
+            record = json.loads(self.run_json.read_text(encoding="utf-8"))
         except FileNotFoundError as exc:
-            raise LayoutError(f"{self.run_json} is missing: plan the campaign again (campaign plan)") from exc
+            raise LayoutError(f"{self.run_json} is missing: {again}") from exc
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError, IsADirectoryError) as exc:
+            raise LayoutError(f"{self.run_json} is damaged (not JSON: {exc}); {again}") from exc
+        if not isinstance(record, dict):
+            raise LayoutError(f"{self.run_json} holds a JSON {type(record).__name__}, not the object of a run's "
+                              f"record; {again}")
+        return record
 
 
 @dataclass(frozen=True)
@@ -215,16 +232,23 @@ class CampaignLayout:
     def run(self, run_id: str) -> RunPaths:
         return RunPaths(self.runs_dir / run_id)
 
-    def results_for(self, run_id: str) -> Path:
-        return self.results_dir / run_id
+    def results_folder(self, variant: str | None = None) -> Path:
+        """``results/``, or ``results/variants/<variant>/`` for results made with other options."""
+        return self.results_dir if variant is None else self.results_dir / VARIANTS / variant
 
-    def results_for_run(self, run_id: str) -> ResultPaths:
+    def results_for(self, run_id: str, variant: str | None = None) -> Path:
+        return self.results_folder(variant) / run_id
+
+    def results_for_run(self, run_id: str, variant: str | None = None) -> ResultPaths:
         """The result files of one run (see :class:`ResultPaths`)."""
-        return ResultPaths(self.results_for(run_id))
+        return ResultPaths(self.results_for(run_id, variant))
 
     @property
     def results_table(self) -> Path:
         return self.results_dir / "runs.csv"
+
+    def results_table_for(self, variant: str | None = None) -> Path:
+        return self.results_folder(variant) / "runs.csv"
 
     def require(self) -> "CampaignLayout":
         """Raise :class:`LayoutError` unless this folder holds a planned campaign."""

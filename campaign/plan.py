@@ -30,7 +30,8 @@ from campaign.state import read_state
 CORE_COLUMNS = ("run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "n_particles",
                 "timestep_s", "n_steps", "est_core_seconds")
 FRAME_TEMPLATES = {"tray": "tray.liggghts.j2", "lab": "lab.liggghts.j2"}
-FINISHED_STATES = ("running", "done")
+#: runs whose deck and run.json stay as they ran (a damaged one too: its outputs are kept until it is named)
+FINISHED_STATES = ("running", "done", "damaged")
 
 
 @dataclass
@@ -118,6 +119,13 @@ def _cell(value: Any) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.samefile(b)
+    except OSError:  # one of them does not exist
+        return False
+
+
 def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
     """Plan ``spec_path`` into ``out_dir`` (see the module docstring for what is kept and written)."""
     spec = load_spec(spec_path)
@@ -134,8 +142,14 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
         summary.warnings.append(f"the old manifest could not be read ({exc}); it is replaced by this plan")
     for run in runs:
         summary.warnings += [f"{run.run_id}: {w}" for w in run.scene.warnings]
-    # Everything is valid: write.
-    write_if_changed(layout.spec, spec.to_toml())
+    # Everything is valid: write; never over the spec being read (`plan X/spec.toml --out X`)
+    if _same_file(Path(spec_path), layout.spec):
+        if layout.spec.read_text(encoding="utf-8") != spec.to_toml():
+            summary.warnings.append(f"{layout.spec} is the spec you gave, so it is left as you wrote it (not "
+                                    f"replaced by the resolved spec, every default filled in, that a plan writes "
+                                    f"there); plan.json records the resolved spec's hash")
+    else:
+        write_if_changed(layout.spec, spec.to_toml())
     for run in runs:
         paths = layout.run(run.run_id)
         existed = paths.run_json.is_file()

@@ -19,8 +19,8 @@ from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
 from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, kept_finished,
-                             run_one, select_run_ids, stop_on_signals)
-from campaign.state import DONE, FAILED, RunState, hostname, read_state, utc_now
+                             run_one, select_run_ids, settle_rebuilt, stop_on_signals)
+from campaign.state import DAMAGED, DONE, FAILED, RunState, hostname, read_state, utc_now
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
 MAIN_WAKE_S = 0.2
@@ -32,6 +32,8 @@ class CampaignResult:
 
     outcomes: list[RunOutcome] = field(default_factory=list)
     stopped_by: str | None = None
+    #: runs set aside because their state file is damaged and their outputs do not show a finished run
+    damaged: list[str] = field(default_factory=list)
 
     def ran(self, state: str) -> list[RunOutcome]:
         return [o for o in self.outcomes if o.ran and o.state.state == state]
@@ -119,11 +121,14 @@ class _Watch:
 def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int = 1,
                  only: Sequence[str] | None = None, retry_failed: bool = False, timeout_s: float | None = None,
                  reporter: Reporter | None = None, stop: StopRequest | None = None,
-                 poll_s: float = POLL_S) -> CampaignResult:
+                 poll_s: float = POLL_S, rerun: Sequence[str] = ()) -> CampaignResult:
     """Run the campaign's unfinished runs, ``jobs`` at a time with ``ranks`` MPI ranks each.
 
     Done runs are left alone, failed ones too unless ``retry_failed`` (interrupted runs are always
-    taken up again), and runs that another live runner holds are skipped. SIGINT/SIGTERM stop every
+    taken up again), and runs that another live runner holds are skipped. A run whose state file is
+    damaged is recorded ``done`` again when its outputs show it finished (the damaged file kept beside),
+    else it is left alone as ``damaged``; the runs named in ``rerun`` (done, damaged or failed) have
+    their outputs discarded and run again: nothing else ever discards a run's outputs. SIGINT/SIGTERM stop every
     run of this call cleanly (they end ``failed``, cause ``interrupted``) and no further run starts. A run
     whose files are missing or damaged fails on its own (cause ``missing_deck``, or ``runner_error``
     naming the file) and the others go on; a bug in one run stops the others and is raised. Writes
@@ -132,16 +137,30 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
     check_run_options(jobs=jobs, ranks=ranks, timeout_s=timeout_s)
     layout.require()
     run_ids = select_run_ids(layout, only)
+    named = set(select_run_ids(layout, rerun)) if rerun else set()
+    run_ids += [run_id for run_id in layout.run_ids() if run_id in named and run_id not in run_ids]
     rows = {row["run_id"]: row for row in layout.read_manifest()}
     states = {run_id: read_state(layout.run(run_id)) for run_id in run_ids}
-    todo = [run_id for run_id in run_ids if kept_finished(states[run_id], retry_failed=retry_failed) is None]
+    result = CampaignResult()
+    reporter = reporter or PlainReporter()
+    for run_id, state in states.items():
+        if run_id in named or not (state.rebuilt or state.state == DAMAGED):
+            continue
+        note = settle_rebuilt(layout, run_id) if state.state == DONE else None
+        states[run_id] = read_state(layout.run(run_id))
+        if note:
+            reporter.event("rebuilt", run_id, note, CampaignSnapshot(total=len(run_ids)))
+        elif states[run_id].state == DAMAGED:
+            result.damaged.append(run_id)
+            reporter.event(DAMAGED, run_id, states[run_id].reason or "", CampaignSnapshot(total=len(run_ids)))
+    todo = [run_id for run_id in run_ids
+            if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named) is None]
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))
     work = {rid: _number(rows[rid], "n_particles") * _number(rows[rid], "n_steps") for rid in todo}
     n_steps = {rid: int(_number(rows[rid], "n_steps")) for rid in todo}
     left_alone = [states[rid] for rid in run_ids if rid not in work]
     watch = _Watch(len(run_ids), sum(s.state == DONE for s in left_alone), sum(s.state == FAILED for s in left_alone),
-                   work, n_steps, reporter or PlainReporter())
-    result = CampaignResult()
+                   work, n_steps, reporter)
     stop = stop or StopRequest()
     errors: list[BaseException] = []
 
@@ -150,7 +169,8 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
             return
         try:
             outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
-                              stop=stop, on_start=watch.started, on_step=watch.step, poll_s=poll_s)
+                              rerun_done=run_id in named, stop=stop, on_start=watch.started, on_step=watch.step,
+                              poll_s=poll_s)
         except LayoutError as exc:  # a damaged file of this run only: it fails, the others go on
             outcome = RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(),
                                                         cause="runner_error", reason=str(exc), finished_at=utc_now()))

@@ -28,9 +28,15 @@ from campaign.calibrate import write_calibration
 from campaign.errors import RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
-from campaign.state import (DONE, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING, START_TIME_TOLERANCE_S, RunState,
-                            hostname, missing_input, orphan_child_alive, other_host, own_identity, process_started,
-                            read_state, same_process_alive, stale_reason, utc_now, write_state)
+from campaign.recovery import rerun_hint
+from campaign.state import (DAMAGED, DONE, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING, START_TIME_TOLERANCE_S,
+                            RunState, hostname, missing_input, orphan_child_alive, other_host, own_identity,
+                            process_started, read_state, recorded_state, same_process_alive, stale_reason, utc_now,
+                            write_state)
+from campaign.verdict import Verdict, judge
+
+__all__ = ["RunOutcome", "StopRequest", "claim_lock", "judge", "kept_finished", "run_one", "run_task",
+           "settle_rebuilt", "stop_on_signals", "stop_orphan"]
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
@@ -43,10 +49,6 @@ FORCED_RESTARTS = "restart_forced_liggghts_*.data"
 CLAIM_WAIT_S = 120.0
 #: seconds a stopped run gets between SIGTERM and SIGKILL
 GRACE_S = 5.0
-#: a run may hold this fraction fewer grains than run.json plans (LIGGGHTS rounds each size class: ~0.5%)
-GRAINS_SHORT_TOLERANCE = 0.02
-#: what LIGGGHTS prints when insert/pack could not place the whole mass
-INSERTION_WARNING = "Less insertions than requested"
 
 #: the claim lock of each campaign folder, shared by the threads of this process
 _THREAD_LOCK = threading.Lock()
@@ -120,14 +122,44 @@ def claim_lock(layout: CampaignLayout) -> Iterator[None]:
 
 
 def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False) -> str | None:
-    """Why a finished run is not to be run again, or None: done runs are kept unless ``rerun_done``, failed
-    ones unless ``retry_failed``; a run that was interrupted or could not start for a missing deck was not at
-    fault and is always taken up again (:data:`~campaign.state.RETAKEN_CAUSES`)."""
-    if state.state == DONE and not rerun_done:
-        return "already done (delete its state.json to run it again)"
-    if state.state == FAILED and not (retry_failed or rerun_done or state.cause in RETAKEN_CAUSES):
+    """Why a finished run is not to be run again, or None.
+
+    Done and damaged runs are kept unless ``rerun_done`` (the user named the run: ``--rerun RUN_ID``, the
+    only way a run's outputs are discarded), failed ones unless ``retry_failed``; a run that was
+    interrupted, or could not start (missing deck or program, edited deck), was not at fault and is always
+    taken up again (:data:`~campaign.state.RETAKEN_CAUSES`).
+    """
+    if rerun_done:
+        return None
+    if state.state == DONE:
+        return f"already done; `campaign run DIR --rerun {state.run_id}` discards its results and runs it again"
+    if state.state == DAMAGED:
+        return state.reason or "its state file is damaged"
+    if state.state == FAILED and not (retry_failed or state.cause in RETAKEN_CAUSES):
         return f"failed before ({state.reason}); pass --retry-failed to run it again"
     return None
+
+
+def settle_rebuilt(layout: CampaignLayout, run_id: str) -> str | None:
+    """Record the state of a run rebuilt from its outputs (:mod:`campaign.recovery`), under the claim lock.
+
+    The damaged state file, if any, is kept as ``state.json.damaged``. Returns a note on what was done,
+    or None when the run's state file was sound (or the outputs did not show a finished run).
+    """
+    paths = layout.run(run_id)
+    with claim_lock(layout):
+        recorded, problem = recorded_state(paths)
+        if recorded is not None or problem is None:
+            return None
+        rebuilt = read_state(paths)
+        if rebuilt.state != DONE:
+            return None
+        kept = ""
+        if paths.state.exists():
+            os.replace(paths.state, paths.damaged_state)
+            kept = f"; the damaged file is kept as {paths.damaged_state.name}"
+        write_state(paths, rebuilt)
+    return f"{rebuilt.reason}{kept}"
 
 
 def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
@@ -142,15 +174,17 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
         note = kept_finished(found, retry_failed=retry_failed, rerun_done=rerun_done) or ""
         if note:
             return None, found, note
-        if found.state == RUNNING:
+        if found.state == RUNNING and not (rerun_done and other_host(found)):
             if other_host(found):
                 return None, found, (f"marked running on host {found.host} (runner pid {found.runner_pid}), which "
-                                     f"cannot be checked from {hostname()}; if that runner is dead, delete "
-                                     f"{paths.state} and run again")
+                                     f"cannot be checked from {hostname()}; only if that runner is dead, "
+                                     f"{rerun_hint(paths)}")
             why = stale_reason(found)
             if why is None:
                 return None, found, f"running in another runner (pid {found.runner_pid})"
             note = f"restarted from the start: {why}"
+        elif rerun_done and found.state in (DONE, DAMAGED, FAILED):
+            note = f"run again as asked (--rerun): its earlier outputs are discarded (it was {found.state})"
         pid, started = own_identity()
         if missing is not None:  # nothing starts: the attempts stay as they were
             mine = RunState(run_id=paths.run_id, state=FAILED, attempt=found.attempt, host=hostname(),
@@ -236,76 +270,6 @@ def stop_orphan(state: RunState, grace_s: float = GRACE_S) -> None:
     _kill_session(state.child_pid, state.child_started)
 
 
-# --- the verdict ----------------------------------------------------------------------------------------------
-
-
-@dataclass
-class Verdict:
-    state: str
-    cause: str | None = None
-    reason: str | None = None
-    grains_lost: int | None = None
-    exit_code: int | None = None
-
-
-def grains_lost(tail: ThermoTail, grains_expected: int | None) -> tuple[int, str | None, str | None]:
-    """Grains lost after insertion, and the cause and sentence if the grain count fails the run.
-
-    Lost: ``Atoms`` fell below the most grains inserted or seen (docs/run-json.md). Insertion incomplete:
-    LIGGGHTS warned ``Less insertions than requested``, or the run holds more than
-    :data:`GRAINS_SHORT_TOLERANCE` fewer grains than run.json's ``n_particles`` (rounding alone gives ~0.5%).
-    """
-    end = tail.grains_end
-    if end is None:
-        return 0, None, None
-    lost = max(0, tail.peak_atoms - end)
-    if lost:
-        return lost, "grains_lost", (f"lost {lost} of {tail.peak_atoms} grains (Atoms fell to {end}); the "
-                                     f"timestep is probably too large: compare timestep_s with rayleigh_time_s "
-                                     f"in run.json")
-    short = (grains_expected - end) if grains_expected else 0
-    if any(INSERTION_WARNING in w for w in tail.warnings):
-        return 0, "insertion_incomplete", (f"insertion incomplete: LIGGGHTS placed {end} of the {grains_expected} "
-                                           f"planned grains ({INSERTION_WARNING}), so the layer is not the planned "
-                                           f"section; raise the insertion height or lower packing_fraction")
-    if grains_expected and short > GRAINS_SHORT_TOLERANCE * grains_expected:
-        return 0, "insertion_incomplete", (f"insertion incomplete: {end} grains, {short} fewer than the "
-                                           f"{grains_expected} planned (allowed: {GRAINS_SHORT_TOLERANCE:.0%} "
-                                           f"fewer); check the insertion region")
-    return 0, None, None
-
-
-def judge(*, exit_code: int, tail: ThermoTail, n_steps: int | None, grains_expected: int | None,
-          timeout_s: float | None = None, timed_out: bool = False, stopped_by: str | None = None) -> Verdict:
-    """Decide ``done`` or ``failed`` (with a cause and a sentence) from how LIGGGHTS ended and what it printed."""
-    lost, lost_cause, lost_words = grains_lost(tail, grains_expected)
-    where = f"at step {tail.step} of {n_steps}" if tail.step is not None else "before its first time step"
-    if stopped_by is not None:
-        return Verdict(FAILED, "interrupted", f"{stopped_by} {where}", lost)
-    if timed_out:
-        return Verdict(FAILED, "timeout", f"timeout: stopped after the limit of {timeout_s:g} s {where}", lost)
-    if tail.error_line:
-        words = f"LIGGGHTS stopped (exit code {exit_code}) {where}: {tail.error_line}"
-        if lost_words:
-            words += f"; {lost_words}"
-        return Verdict(FAILED, "grains_lost" if lost_cause == "grains_lost" else "error", words, lost)
-    if tail.signal_caught:
-        return Verdict(FAILED, "interrupted", f"LIGGGHTS caught a SIGINT/SIGTERM that did not come from this "
-                                              f"runner and quit {where}", lost)
-    if exit_code < 0:
-        return Verdict(FAILED, "exit_code", f"LIGGGHTS was killed by signal {-exit_code} {where}", lost)
-    if exit_code != 0:
-        return Verdict(FAILED, "exit_code", f"LIGGGHTS exited with code {exit_code} {where} without an ERROR "
-                                            f"line; read screen.txt", lost)
-    if lost_cause:
-        return Verdict(FAILED, lost_cause, lost_words, lost)
-    reached = tail.step if tail.step is not None else tail.loop_steps
-    if n_steps is not None and (reached < n_steps or tail.loop_steps < n_steps):
-        return Verdict(FAILED, "incomplete", f"LIGGGHTS ended at step {reached} of {n_steps} without an error; "
-                                             f"read screen.txt", lost)
-    return Verdict(DONE, grains_lost=lost)
-
-
 # --- one run --------------------------------------------------------------------------------------------------
 
 
@@ -332,6 +296,10 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
     if missing is not None and not paths.root.is_dir():
         return RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(), cause=MISSING_DECK,
                                                  reason=f"not started: {missing}", finished_at=utc_now()))
+    if not rerun_done and recorded_state(paths)[1] is not None:  # a damaged state file: rebuilt, or set aside
+        rebuilt = settle_rebuilt(layout, run_id)
+        if rebuilt is not None:
+            return RunOutcome(run_id, False, read_state(paths), rebuilt)
     n_steps, grains_expected = _run_numbers(paths) if missing is None else (None, None)
     command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
     mine, found, note = _claim(layout, paths, ranks=ranks, command=command,

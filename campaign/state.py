@@ -1,6 +1,11 @@
 """The state of one run, kept in ``runs/<run_id>/state.json`` and always written atomically.
 
 States: ``planned`` (also when there is no state file), ``running``, ``done``, ``failed``.
+A state file that cannot be trusted (not JSON, a key of the wrong type, another run's id) is never
+taken as ``planned``, since a planned run is started afresh and its outputs cleared: the run is rebuilt
+as ``done`` from its screen output and dumps when they show a finished run
+(:mod:`campaign.recovery`), else it shows as ``damaged`` and is left alone until it is named
+(``campaign run DIR --rerun RUN_ID``). The same holds for a run with outputs but no state file.
 The file is the run's own record, written by the process that ran it (on this machine or on
 a compute node), so it is the most trustworthy account of what happened; schedulers only add
 their view of queued runs and of runners that died before they could write anything.
@@ -18,25 +23,27 @@ Schema (``schema`` 1; keys absent when they do not apply)::
     exit_code                               LIGGGHTS's exit code (negative: killed by that signal)
     cause, reason, error_line               failed only: a word (error, exit_code, grains_lost, timeout,
                                             insertion_incomplete, interrupted, incomplete, runner_error,
-                                            missing_deck), a sentence,
+                                            missing_deck, missing_program, edited_deck), a sentence,
                                             the ERROR line
     grains_expected, grains_lost            run.json's derived.n_particles; grains lost after insertion (thermo)
     warnings                                LIGGGHTS warnings worth a look (fewer insertions, lost atoms)
+    deck_edited, deck_sha256                the deck differed from the one planned and ran with --allow-edited
+    rebuilt                                 why the state was rebuilt from the run's outputs (its file was damaged)
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import time
 from dataclasses import asdict, dataclass, field, fields
 from datetime import datetime, timezone
-from typing import Any
+from typing import Any, get_args, get_origin, get_type_hints
 
 import psutil
 
 from campaign import atomic
-from campaign.errors import LayoutError
 from campaign.layout import RunPaths
 
 SCHEMA = 1
@@ -44,10 +51,17 @@ PLANNED, RUNNING, DONE, FAILED = "planned", "running", "done", "failed"
 STATES = (PLANNED, RUNNING, DONE, FAILED)
 #: what ``campaign status`` shows for a run whose folder is gone (never written: there is no folder to hold it)
 MISSING = "missing"
+#: what ``campaign status`` shows for a run whose state file cannot be trusted and whose outputs do not show
+#: a finished run (never written: the damaged file stays as it is, for the user to look at)
+DAMAGED = "damaged"
 #: the cause of a run that could not start because its deck, run.json or whole folder is missing
 MISSING_DECK = "missing_deck"
+#: the cause of a run whose program (liggghts, mpirun) was missing when it was to start
+MISSING_PROGRAM = "missing_program"
+#: the cause of a run whose deck differs from the one planned (refused without --allow-edited)
+EDITED_DECK = "edited_deck"
 #: causes of failed runs that were not at fault, so they are run again without --retry-failed
-RETAKEN_CAUSES = ("interrupted", MISSING_DECK)
+RETAKEN_CAUSES = ("interrupted", MISSING_DECK, MISSING_PROGRAM, EDITED_DECK)
 #: Process start times are compared with this tolerance (psutil rounds to clock ticks).
 START_TIME_TOLERANCE_S = 1.0
 
@@ -81,6 +95,9 @@ class RunState:
     grains_expected: int | None = None
     grains_lost: int | None = None
     warnings: list[str] | None = None
+    deck_edited: bool | None = None
+    deck_sha256: str | None = None
+    rebuilt: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -98,25 +115,103 @@ class RunState:
     def finished(self) -> bool:
         return self.state in (DONE, FAILED)
 
+    @property
+    def damaged(self) -> bool:
+        return self.state == DAMAGED
 
-def read_state(paths: RunPaths) -> RunState:
-    """The state of the run in ``paths``; ``planned`` when it has no state file yet."""
+
+def _kind(hint: Any) -> str:
+    """The JSON kind a field of type ``hint`` holds: ``strings``, ``bool``, ``number``, ``whole``, ``string``."""
+    args = [a for a in (get_args(hint) or (hint,)) if a is not type(None)]
+    if any(get_origin(a) is list for a in args):
+        return "strings"
+    for kind, word in ((bool, "bool"), (float, "number"), (int, "whole"), (str, "string")):
+        if kind in args:
+            return word
+    return "any"
+
+
+_WORDS = {"strings": "a list of strings", "bool": "true or false", "number": "a finite number",
+          "whole": "a whole number", "string": "a string"}
+
+
+def _type_problem(name: str, value: Any, kind: str) -> str | None:
+    """Why ``value`` cannot be the field ``name`` of JSON kind ``kind`` (see :func:`_kind`), or None."""
+    if value is None or kind == "any":
+        return None
+    ok = {"strings": lambda v: isinstance(v, list) and all(isinstance(w, str) for w in v),
+          "bool": lambda v: isinstance(v, bool),
+          "number": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+          "whole": lambda v: isinstance(v, int) and not isinstance(v, bool),
+          "string": lambda v: isinstance(v, str)}[kind](value)
+    return None if ok else f"{name} = {json.dumps(value)[:60]} is not {_WORDS[kind]}"
+
+
+def state_problem(obj: Any, run_id: str) -> str | None:
+    """Why the JSON value ``obj`` is not a trustworthy state of run ``run_id``, or None."""
+    if not isinstance(obj, dict):
+        return f"it holds a JSON {type(obj).__name__}, not the object of a run's state"
+    if obj.get("state") not in STATES:
+        return f"state {obj.get('state')!r} is not one of {', '.join(STATES)}"
+    if obj.get("run_id") != run_id:
+        return f"run_id {obj.get('run_id')!r} is not this run's ({run_id})"
+    hints = get_type_hints(RunState)
+    for name in (f.name for f in fields(RunState) if f.name != "extra"):
+        problem = _type_problem(name, obj.get(name), _kind(hints[name]))
+        if problem:
+            return problem
+    for name in ("attempt", "schema"):
+        if isinstance(obj.get(name), int) and obj[name] < 0:
+            return f"{name} = {obj[name]} is negative"
+    return None
+
+
+def has_outputs(paths: RunPaths) -> bool:
+    """Whether LIGGGHTS wrote anything in the run folder (its screen output, log or a dump)."""
+    if paths.screen.exists() or paths.log.exists():
+        return True
+    try:
+        with os.scandir(paths.dumps) as entries:
+            return any(entry.name.startswith("dump.") for entry in entries)
+    except (FileNotFoundError, NotADirectoryError, PermissionError):
+        return False
+
+
+def recorded_state(paths: RunPaths) -> tuple[RunState | None, str | None]:
+    """What the state file of ``paths`` says: (the state, None), or (None, why it cannot be trusted), or
+    (None, None) when there is neither a state file nor any output (a planned run)."""
     try:
         text = paths.state.read_text(encoding="utf-8")
     except FileNotFoundError:
-        return RunState(run_id=paths.run_id)
+        if not has_outputs(paths):
+            return None, None
+        return None, f"{paths.state} is missing although the run folder holds LIGGGHTS output"
+    except (UnicodeDecodeError, IsADirectoryError, NotADirectoryError) as exc:
+        return None, f"{paths.state} cannot be read ({exc})"
     try:
         obj = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise LayoutError(f"{paths.state} is not valid JSON ({exc}); it is written atomically, so something else "
-                          f"wrote it: delete it to mark the run planned again") from exc
-    if not isinstance(obj, dict):
-        raise LayoutError(f"{paths.state} holds a JSON {type(obj).__name__}, not the object of a run's state; it is "
-                          f"written atomically, so something else wrote it: delete it to mark the run planned again")
-    if obj.get("state") not in STATES:
-        raise LayoutError(f"{paths.state}: state {obj.get('state')!r} is not one of {', '.join(STATES)}; "
-                          f"delete the file to mark the run planned again")
-    return RunState.from_json(obj)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        return None, f"{paths.state} is not valid JSON ({exc})"
+    problem = state_problem(obj, paths.run_id)
+    if problem:
+        return None, f"{paths.state}: {problem}"
+    return RunState.from_json(obj), None
+
+
+def read_state(paths: RunPaths) -> RunState:
+    """The state of the run in ``paths``; never raises for what the file holds.
+
+    ``planned`` when there is no state file and no output; a damaged state file (or outputs without
+    one) gives the state rebuilt from the outputs (``done``, with ``rebuilt`` saying why) or ``damaged``
+    (see the module docstring; :func:`campaign.recovery.rebuild_state`).
+    """
+    state, problem = recorded_state(paths)
+    if state is not None:
+        return state
+    if problem is None:
+        return RunState(run_id=paths.run_id)
+    from campaign.recovery import rebuild_state  # it judges screen output with campaign.verdict, which needs us
+    return rebuild_state(paths, problem)
 
 
 def missing_input(paths: RunPaths) -> str | None:

@@ -141,8 +141,8 @@ def collect_status(layout: CampaignLayout) -> tuple[list[RunStatus], list[str]]:
         status = merged[row["run_id"]]
         if status.state == PLANNED and status.source == "state.json":
             why = missing_input(layout.run(row["run_id"]))
-            if why is not None:
-                status.state, status.reason = MISSING, why
+            if why is not None:  # a damaged state file of a run that never wrote output says so too
+                status.state, status.reason = MISSING, "; ".join(w for w in (status.reason, why) if w)
         try:
             status.n_steps = int(float(row.get("n_steps") or 0)) or None
         except ValueError:

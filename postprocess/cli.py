@@ -121,8 +121,9 @@ def _run_campaign(args: argparse.Namespace) -> int:
         print(f"postprocess: no run of {args.dir} is done yet; run `campaign run {args.dir}` first "
               f"(or pass --include-unfinished)")
     else:
-        print(f"wrote {CampaignLayout(args.dir).results_table} ({len(result.processed)} read, "
-              f"{len(result.reused)} unchanged)")
+        beside = (f"; options other than the defaults write beside, so {CampaignLayout(args.dir).results_table} "
+                  f"is left as it was" if result.variant else "")
+        print(f"wrote {result.table_path} ({len(result.processed)} read, {len(result.reused)} unchanged){beside}")
     return 0
 
 

@@ -17,6 +17,12 @@ Outputs, each written atomically: ``results/<run_id>/spreading.csv``, ``local_fr
 ``profiles.csv`` (``t_s, x_m, h_m``: the format ``postprocess profiles`` reads) and ``summary.json``
 (the run's row of ``results/runs.csv`` plus details and the dumps' fingerprint). A run whose dumps,
 run.json and options have the same fingerprint as last time is not read again.
+
+``results/runs.csv`` holds every done run, those that a re-plan left out of the grid too (``in_grid``
+False). Options other than the defaults (``--every 4``, ``--bin-width-d 3``) write to
+``results/variants/<options>/`` (:func:`options_variant`), so that an option never replaces the default
+results. One damaged run (its run.json, a dump holding NaN or a grain outside the simulation box, a time
+step twice) gets a row flagged ``read_error`` or ``damaged_dump`` with the reason, and the others go on.
 """
 from __future__ import annotations
 
@@ -37,7 +43,7 @@ from campaign import atomic
 from campaign.errors import LayoutError, ReadError, SpecError
 from campaign.layout import CampaignLayout, ResultPaths, RunPaths
 from campaign.parameters import BY_KEY
-from campaign.state import DONE, read_state
+from campaign.state import DAMAGED, DONE, read_state
 from physics.errors import DomainError
 from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, height_profile, section_from_grains,
                             volume_moments)
@@ -53,7 +59,7 @@ DUMP_COLUMNS = ["type", "x", "z", "radius"]
 RUN_COLUMNS = ["run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "w3_slope_m3_s",
                "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason", "packing_fraction",
                "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s", "residual_centre",
-               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2"]
+               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2", "in_grid"]
 SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step",
                      "section_fit_m2",
                      "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
@@ -100,6 +106,49 @@ def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) ->
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
+class DamagedDump(ReadError):
+    """A dump that LIGGGHTS cannot have written (a non-finite number, a grain outside the box, a step twice)."""
+
+
+def options_variant(bin_width_d: float, every: int) -> str | None:
+    """The name of the results folder of non-default options (``every4_bin3d``), or None for the defaults."""
+    parts = ([f"every{every}"] if every != 1 else []) + \
+        ([f"bin{bin_width_d:g}d"] if bin_width_d != BIN_WIDTH_DIAMETERS else [])
+    return "_".join(parts) or None
+
+
+def check_grains(frame_path: Path, step: int, columns: dict[str, np.ndarray], domain_m: dict[str, float] | None,
+                 diameter_m: float) -> None:
+    """Raise :class:`DamagedDump` unless every grain has finite ``x, z`` and a positive radius, inside the
+    simulation box of run.json (``derived.domain_m``) within one grain diameter.
+
+    LIGGGHTS writes neither NaN nor a grain beyond a fixed boundary (it drops a grain that leaves one, and the
+    run then fails as grains_lost), so such a frame was damaged after the run: one grain 1 m away would make
+    W ten times larger.
+    """
+    where = f"dump {frame_path} step {step}"
+    again = "the dump is damaged: run the run again (campaign run DIR --rerun RUN_ID) or restore the file"
+    for name, values in columns.items():
+        bad = ~np.isfinite(values) if name != "radius" else ~(np.isfinite(values) & (values > 0))
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            raise DamagedDump(f"{where}: {int(bad.sum())} grain(s) with {name} = {values[first]!r} (first at atom "
+                              f"line {first + 1}); LIGGGHTS never writes that for a grain it integrates: {again}")
+    if not domain_m:
+        return
+    for name, lo, hi in (("x", "xlo", "xhi"), ("z", "zlo", None)):
+        values = columns[name]
+        low = float(domain_m[lo]) - diameter_m
+        high = float(domain_m[hi]) + diameter_m if hi else math.inf
+        out = (values < low) | (values > high)
+        if out.any():
+            first = int(np.flatnonzero(out)[0])
+            span = f"{name} from {low:.4g} to {high:.4g} m" if hi else f"{name} above {low:.4g} m"
+            raise DamagedDump(f"{where}: {int(out.sum())} grain(s) outside the simulation box (first: {name} = "
+                              f"{values[first]:.6g} m at atom line {first + 1}; the box holds {span}, run.json "
+                              f"derived.domain_m); LIGGGHTS drops a grain that leaves it: {again}")
+
+
 @dataclass
 class FrameTable:
     """Per-frame results of one run, and the profiles."""
@@ -116,13 +165,21 @@ def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any
     """Steps 1-3 for one run's dump files (see the module docstring)."""
     slice_width = float(si["slice_width_m"])
     diameter = float(si["grain_diameter_m"])
+    domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
     table = FrameTable()
+    last: tuple[int, Path] | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncatedFrameWarning)
         for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
                                  time_origin_step=int(derived["shake_start_step"]), every=every):
+            if last is not None and frame.timestep <= last[0]:
+                raise DamagedDump(f"dump step {frame.timestep} of {frame.path} comes after step {last[0]} of "
+                                  f"{last[1]}: frames must follow each other in time, once each; keep one file per "
+                                  f"step (a .txt and a .txt.gz of the same step are two copies)")
+            last = (frame.timestep, frame.path)
             grains = frame.data[frame.data["type"] == GRAIN_TYPE]
-            x, z, r = (grains[c].to_numpy() for c in ("x", "z", "radius"))
+            x, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "z", "radius"))
+            check_grains(frame.path, frame.timestep, {"x": x, "z": z, "radius": r}, domain, diameter)
             phi_here = core_packing_fraction(x, z, r, slice_width, diameter)
             if not table.rows:
                 table.packing_fraction = phi_here
@@ -213,16 +270,49 @@ def write_spreading_outputs(out: Path, frames: pd.DataFrame, result: SpreadingRe
     write_csv(paths.local_friction, local)
 
 
+#: what run.json must hold for postprocess: block, key, and whether it is a whole number
+RUN_JSON_NUMBERS = (("si", "slice_width_m", False), ("si", "grain_diameter_m", False), ("si", "amplitude_m", False),
+                    ("si", "frequency_hz", False), ("derived", "timestep_s", False),
+                    ("derived", "shake_start_step", True))
+
+
+def read_run_record(paths: RunPaths) -> tuple[dict[str, Any], dict[str, Any]]:
+    """run.json's ``si`` and ``derived`` blocks; :class:`LayoutError` naming the file and the key that is
+    missing or not a positive number (a hand-edited or damaged file)."""
+    run = paths.read_run_json()
+    blocks = {name: run.get(name) for name in ("si", "derived")}
+    for block, key, whole in RUN_JSON_NUMBERS:
+        part = blocks[block]
+        value = part.get(key) if isinstance(part, dict) else None
+        number = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        if not number or (whole and not float(value).is_integer()) or value < 0 or (value == 0 and not whole):
+            raise LayoutError(f"{paths.run_json}: {block}.{key} = {json.dumps(value)[:40]} is not a "
+                              f"{'whole number >= 0' if whole else 'positive number'}; the file is damaged or was "
+                              f"edited by hand: plan the campaign again (campaign plan SPEC --out DIR)")
+    return blocks["si"], blocks["derived"]  # type: ignore[return-value]
+
+
+def _failed_row(run_id: str, si: dict[str, Any] | None, flag: str, reason: str) -> dict[str, Any]:
+    row: dict[str, Any] = {c: math.nan for c in RUN_COLUMNS}
+    row.update(run_id=run_id, flag=flag, reason=reason)
+    if si:
+        row.update(amplitude_m=si.get("amplitude_m", math.nan), frequency_hz=si.get("frequency_hz", math.nan))
+    return row
+
+
 def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                 force: bool = False, progress: Progress | None = None) -> tuple[dict[str, Any], bool]:
     """Process one run (or reuse its results); return its row and whether it was read again.
 
+    Results of non-default options go to ``results/variants/<options>/`` (:func:`options_variant`).
+    A run.json that is damaged raises :class:`LayoutError`; a dump that cannot be read, or that
+    LIGGGHTS cannot have written, gives a row flagged ``read_error`` or ``damaged_dump`` with the reason.
     Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1, and
     for a bin narrower than this run's largest grain (physics' :class:`~physics.errors.DomainError`).
     """
     check_frame_options(bin_width_d, every)
     paths = layout.run(run_id)
-    results = layout.results_for_run(run_id)
+    results = layout.results_for_run(run_id, options_variant(bin_width_d, every))
     out = results.root
     files = paths.dump_files()
     options = {"bin_width_d": bin_width_d, "every": every}
@@ -235,16 +325,13 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
             old = {}
         if old.get("fingerprint") == fingerprint:
             return old["row"], False
-    run = paths.read_run_json()
-    si, derived = run["si"], run["derived"]
+    si, derived = read_run_record(paths)
     try:
         table = measure_frames(files, si, derived, bin_width_d, every, progress)
     except ReadError as exc:
-        row = {c: math.nan for c in RUN_COLUMNS}
-        row.update(run_id=run_id, amplitude_m=si["amplitude_m"], frequency_hz=si["frequency_hz"],
-                   flag="read_error", reason=str(exc))
+        row = _failed_row(run_id, si, "damaged_dump" if isinstance(exc, DamagedDump) else "read_error", str(exc))
         atomic.write_json(summary_path, _jsonable({"row": row, "fingerprint": fingerprint}))
-        return row, True
+        return _jsonable(row), True
     except DomainError as exc:  # physics refuses the options for these grains (a bin narrower than a grain)
         raise SpecError(str(exc)) from exc
     result, frames = analyse_run(table, si)
@@ -270,6 +357,10 @@ class CampaignResult:
     processed: list[str]
     reused: list[str]
     skipped: dict[str, str]
+    #: where runs.csv was written (results/runs.csv, or a variant's for non-default options)
+    table_path: Path | None = None
+    #: the results folder of non-default options (see :func:`options_variant`), None for the defaults
+    variant: str | None = None
 
 
 def _plain_progress(message: str) -> None:
@@ -288,35 +379,49 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     layout = CampaignLayout(Path(directory))
     if not layout.root.is_dir():
         raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
-    run_ids = layout.run_ids()
+    planned = layout.run_ids()
+    # done runs that a re-plan left out of the grid keep their row (marked in_grid False)
+    stale = [run_id for run_id in layout.stale_run_ids() if read_state(layout.run(run_id)).state == DONE]
+    run_ids = planned + stale
+    variant = options_variant(bin_width_d, every)
     rows: list[dict[str, Any]] = []
     processed, reused, skipped = [], [], {}
     for position, run_id in enumerate(run_ids, start=1):
         paths = layout.run(run_id)
-        state = read_state(paths).state
+        state = read_state(paths)
         has_dumps = bool(paths.dump_files())
         if not has_dumps:
-            skipped[run_id] = f"no dumps ({state})"
+            skipped[run_id] = f"no dumps ({state.state})"
             continue
-        if state != DONE and not include_unfinished:
-            skipped[run_id] = f"state {state} (pass --include-unfinished to read it anyway)"
+        if state.state == DAMAGED and not include_unfinished:
+            skipped[run_id] = f"damaged: {state.reason}"
+            continue
+        if state.state != DONE and not include_unfinished:
+            skipped[run_id] = f"state {state.state} (pass --include-unfinished to read it anyway)"
             continue
         label = f"[{position}/{len(run_ids)}] {run_id}"
         frame_progress = None if progress is None else (lambda m, label=label: progress(f"{label}: {m}"))
-        row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
-                                 progress=frame_progress)
+        try:
+            row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
+                                     progress=frame_progress)
+        except (LayoutError, OSError) as exc:  # this run's files only: the others go on
+            reason = str(exc) if isinstance(exc, LayoutError) else f"cannot read {exc.filename}: {exc.strerror or exc}"
+            row, fresh = _failed_row(run_id, None, "read_error", reason), True
         (processed if fresh else reused).append(run_id)
-        rows.append(row)
+        rows.append({**row, "in_grid": run_id not in stale})
         if progress is not None:
             mu = row.get("mu_eff")
             mu_text = (f" mu_eff = {mu:.3f} +/- {row.get('mu_eff_stderr'):.3f}"
                        if isinstance(mu, float) and math.isfinite(mu) else "")
-            progress(f"{label}: {row['flag']}{mu_text}{'' if fresh else ' (unchanged, not read again)'}")
+            why = f" ({row.get('reason')})" if row.get("flag") in ("read_error", "damaged_dump") else ""
+            grid = " (no longer in the grid)" if run_id in stale else ""
+            progress(f"{label}: {row['flag']}{mu_text}{why}{grid}{'' if fresh else ' (unchanged, not read again)'}")
     table = pd.DataFrame(rows, columns=RUN_COLUMNS)
-    write_csv(layout.results_table, table)
+    table_path = layout.results_table_for(variant)
+    write_csv(table_path, table)
     if progress is not None and skipped:
         progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
-    return CampaignResult(table, processed, reused, skipped)
+    return CampaignResult(table, processed, reused, skipped, table_path, variant)
 
 
 def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,

@@ -266,7 +266,7 @@ def test_a_bin_narrower_than_the_largest_grain_is_bad_input_exit_2(finished_run,
 def test_a_run_with_too_few_frames_shows_no_slope_and_no_r2(finished_run, tmp_path, capsys):
     layout = _copy(finished_run, tmp_path)
     assert main([str(layout.root), "--every", "20"]) == 0
-    row = pd.read_csv(layout.results_table).iloc[0]
+    row = pd.read_csv(layout.results_table_for("every20")).iloc[0]
     assert row["flag"] == "too_few_frames" and row["reason"].endswith("frames; at least 6 are needed")
     assert row["n_frames"] < 6
     for column in ("w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr"):
@@ -295,10 +295,11 @@ def test_unchanged_runs_are_not_read_again(finished_run, tmp_path, capsys):
 def test_runs_not_done_are_skipped_unless_asked(finished_run, tmp_path, capsys):
     layout = _copy(finished_run, tmp_path)
     run_id = layout.run_ids()[0]
-    layout.run(run_id).state.unlink()  # dumps but no state file: not done
+    state = layout.run(run_id).state
+    state.write_text(state.read_text().replace('"done"', '"failed"'))  # dumps, but the run failed: not done
     assert main([str(layout.root)]) == 0
     out = capsys.readouterr().out
-    assert f"{run_id}: state planned (pass --include-unfinished to read it anyway)" in out
+    assert f"{run_id}: state failed (pass --include-unfinished to read it anyway)" in out
     assert "no run of" in out and len(pd.read_csv(layout.results_table)) == 0
     assert main([str(layout.root), "--include-unfinished"]) == 0
     assert len(pd.read_csv(layout.results_table)) == 1

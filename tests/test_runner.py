@@ -234,7 +234,7 @@ def test_claim_names_a_run_held_on_another_host(tmp_path):
     paths = layout.run("r0")
     write_state(paths, RunState(run_id="r0", state=RUNNING, attempt=1, host="node-7", runner_pid=1))
     mine, _, note = _claim(layout, paths, ranks=1, command=["x"], retry_failed=True, rerun_done=False)
-    assert mine is None and "host node-7" in note and "delete" in note
+    assert mine is None and "host node-7" in note and "only if that runner is dead" in note and "--rerun r0" in note
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -10,9 +11,8 @@ import time
 import psutil
 import pytest
 
-from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
-from campaign.state import (DONE, PLANNED, RUNNING, RunState, orphan_child_alive, own_identity, process_started,
+from campaign.state import (DAMAGED, DONE, PLANNED, RUNNING, RunState, orphan_child_alive, own_identity, process_started,
                             read_state, same_process_alive, stale_reason, write_state)
 
 
@@ -50,13 +50,26 @@ def test_round_trip_keeps_every_field_and_unknown_keys(run_paths):
     assert [p.name for p in run_paths.root.iterdir()] == ["state.json"]  # no temporary file left behind
 
 
-def test_corrupt_or_unknown_state_is_an_error_that_says_what_to_do(run_paths):
+def test_corrupt_or_unknown_state_without_outputs_is_planned_and_says_why(run_paths):
     run_paths.state.write_text("{not json")
-    with pytest.raises(LayoutError, match=r"state\.json is not valid JSON .*delete it"):
-        read_state(run_paths)
+    state = read_state(run_paths)
+    assert state.state == PLANNED and re.search(r"state\.json is not valid JSON .*holds no LIGGGHTS output",
+                                                state.reason)
     run_paths.state.write_text(json.dumps({"run_id": "r0", "state": "exploded"}))
-    with pytest.raises(LayoutError, match=r"state 'exploded' is not one of planned, running, done, failed"):
-        read_state(run_paths)
+    assert "state 'exploded' is not one of planned, running, done, failed" in read_state(run_paths).reason
+
+
+def test_corrupt_state_with_outputs_is_damaged_never_planned(run_paths):
+    run_paths.dumps.mkdir()
+    (run_paths.dumps / "dump.1000.txt").write_text("ITEM: TIMESTEP\n1000\n")
+    for text in ("{not json", json.dumps({"state": "done"}), json.dumps({"run_id": "r0", "state": "done",
+                                                                          "attempt": "two"})):
+        run_paths.state.write_text(text)
+        state = read_state(run_paths)
+        assert state.state == DAMAGED, text
+        assert re.search(r"its files are kept and it is not run again until you name it: `campaign run \S+ "
+                         r"--rerun r0` discards its outputs", state.reason)
+    assert "attempt = \"two\" is not a whole number" in state.reason
 
 
 def test_own_process_is_alive_and_not_stale():
@@ -100,8 +113,6 @@ def test_other_host_is_never_judged_stale_from_here():
 
 
 @pytest.mark.parametrize("text", ["[]", '["done"]', "3", '"done"', "null"])
-def test_state_that_is_not_a_json_object_is_an_error_that_says_what_to_do(run_paths, text):
+def test_state_that_is_not_a_json_object_says_so(run_paths, text):
     run_paths.state.write_text(text)
-    with pytest.raises(LayoutError, match=r"state\.json holds a JSON \w+, not the object of a run's state; .*"
-                                          r"delete it to mark the run planned again"):
-        read_state(run_paths)
+    assert re.search(r"state\.json: it holds a JSON \w+, not the object of a run's state", read_state(run_paths).reason)

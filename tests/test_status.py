@@ -120,5 +120,6 @@ def test_status_names_a_state_file_that_is_not_an_object(tmp_path, capsys):
     for run_id in ("r0", "r1"):
         layout.run(run_id).root.mkdir(parents=True)
     layout.run("r1").state.write_text('["done"]')
-    assert main(["status", str(layout.root)]) == 2
-    assert "r1/state.json holds a JSON list" in capsys.readouterr().err
+    assert main(["status", str(layout.root)]) == 0  # the other run is shown too
+    r1 = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("r1 "))
+    assert "r1/state.json: it holds a JSON list, not the object of a run's state" in r1

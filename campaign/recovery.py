@@ -1,0 +1,71 @@
+"""A run whose state file is damaged or gone: its state rebuilt from what is on disk, or the run set aside.
+
+A run's outputs are cleared when it starts, so a run taken for ``planned`` by mistake loses its
+dumps. When ``state.json`` cannot be trusted (:func:`campaign.state.read_state` says why), the screen
+output is read whole and judged as if LIGGGHTS had just exited (:func:`campaign.verdict.judge`, exit
+code 0): a run that reached every planned step without an error, lost no grain and left dumps is
+``done`` again, with ``rebuilt`` saying why; anything else is ``damaged``, and stays as it is until the
+user names it (``campaign run DIR --rerun RUN_ID``). Nothing here writes: the runner records a rebuilt
+state under the claim lock (:func:`campaign.runner.settle_rebuilt`), keeping the damaged file beside.
+"""
+from __future__ import annotations
+
+from campaign.errors import LayoutError
+from campaign.layout import RunPaths
+from campaign.progress import ThermoTail
+from campaign.state import DAMAGED, DONE, PLANNED, RunState, has_outputs
+from campaign.verdict import judge
+
+
+def rerun_hint(paths: RunPaths) -> str:
+    """The command that discards this run's outputs and runs it again (the only way they are discarded)."""
+    campaign_dir = paths.root.parent.parent
+    return f"`campaign run {campaign_dir} --rerun {paths.run_id}` discards its outputs and runs it again"
+
+
+def _planned_numbers(paths: RunPaths) -> tuple[int | None, int | None]:
+    try:
+        derived = paths.read_run_json().get("derived")
+    except LayoutError:
+        return None, None
+    if not isinstance(derived, dict):
+        return None, None
+    n_steps, n_particles = derived.get("n_steps"), derived.get("n_particles")
+    return (n_steps if isinstance(n_steps, int) and not isinstance(n_steps, bool) else None,
+            n_particles if isinstance(n_particles, int) and not isinstance(n_particles, bool) else None)
+
+
+def rebuild_state(paths: RunPaths, why: str) -> RunState:
+    """The state of a run whose state file cannot be trusted (``why`` says what is wrong with it).
+
+    ``done`` (``rebuilt = why``, steps and grains from the screen output) when the screen output shows
+    every planned step without an error or a lost grain and the dumps are there; ``planned`` when the
+    folder holds no output at all (nothing can be lost by running it); else ``damaged``, with a reason
+    that says what was found and how to run it again.
+    """
+    if not has_outputs(paths):
+        return RunState(run_id=paths.run_id, state=PLANNED,
+                        reason=f"{why}; the folder holds no LIGGGHTS output, so the run is taken as planned")
+    tail = ThermoTail(paths.screen)
+    while tail.poll():
+        pass
+    n_steps, n_particles = _planned_numbers(paths)
+    dumps = paths.dump_files() if paths.dumps.is_dir() else []
+    found = (f"{paths.screen.name} shows step {tail.step} of {n_steps}" if tail.step is not None
+             else f"no {paths.screen.name} with thermo output")
+    if n_steps is not None and tail.step is not None and dumps:
+        verdict = judge(exit_code=0, tail=tail, n_steps=n_steps, grains_expected=n_particles)
+        if verdict.state == DONE:
+            return RunState(run_id=paths.run_id, state=DONE, steps=tail.loop_steps, grains_end=tail.grains_end,
+                            grains_expected=n_particles, rebuilt=why,
+                            reason=f"rebuilt from {paths.screen.name} (all {n_steps} steps, no error) and "
+                                   f"{len(dumps)} dump files, as {why}")
+        found = f"{found}, which is not a finished run ({verdict.reason})"
+    elif not dumps:
+        found += ", and no dump file"
+    return RunState(run_id=paths.run_id, state=DAMAGED,
+                    reason=f"{why}; {found}: its files are kept and it is not run again until you name it: "
+                           f"{rerun_hint(paths)}")
+
+
+__all__ = ["rebuild_state", "rerun_hint"]
