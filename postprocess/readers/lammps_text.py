@@ -15,56 +15,42 @@ A frame is::
 
 Reading is one pass per file. A plain file is memory-mapped: a one-byte search locates each
 ``ITEM: TIMESTEP`` (the index of frames by byte offset), only the few header lines are decoded,
-and the frame's atom lines are copied out of the map once and parsed. A ``.gz`` file is inflated
-once, 64 kB of compressed bytes at a time (by ISA-L when python-isal is installed, else by zlib),
-and each frame is parsed as soon as the next header (or the end) closes it.
+and the frame's atom lines are copied out of the map once and parsed. A gzip file (known by its
+magic bytes, whatever its name) is inflated once, in pieces, by :mod:`postprocess.readers.source`
+(ISA-L where python-isal is installed, in a background thread), and each frame is parsed as soon as
+the next header (or the end) closes it. The file name is free: LIGGGHTS users write
+``post/dump*.liggghts``, ``dump.packing`` or ``dump.*.txt`` alike.
 
 Atom lines split by single spaces, as LIGGGHTS writes them, are parsed by polars' CSV reader: it
 skips the fields it is not asked for without converting them and converts the asked ones to int64
 or float64. Any other layout (aligned columns, tabs) goes to pandas' C parser with a whitespace
 separator. A frame is complete when it has its ``NUMBER OF ATOMS`` lines and ends with a newline;
-a frame cut short by a killed run is reported as such (``complete=False``) and never parsed into
-half a table. The DataFrames own writable copies of the numbers.
+a frame cut short by a killed run (the last of its file) is reported as such (``complete=False``)
+and never parsed into half a table. A frame holding more atom lines than its ``NUMBER OF ATOMS``, or
+fewer when another frame follows it, is a :class:`~campaign.errors.ReadError` naming both counts:
+it is never read as the count says. The DataFrames own writable copies of the numbers.
 """
 from __future__ import annotations
 
 import io
 import mmap
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 import pandas as pd
 import polars as pl
 
 from campaign.errors import ReadError
-from postprocess.readers import Box, Frame, FrameRef, missing_column_error
-
-try:  # ISA-L inflates gzip about three times faster than zlib; zlib only where python-isal is missing
-    from isal import igzip as _gzip
-    from isal import isal_zlib as _zlib
-except ImportError:
-    import gzip as _gzip  # type: ignore[no-redef]
-    import zlib as _zlib  # type: ignore[no-redef]
+from postprocess.readers import source
+from postprocess.readers.base import (INTEGER_COLUMNS, Box, Frame, FrameRef, Select, column_dtype,
+                                      missing_column_error, select_all, step_in_name)
 
 FORMAT = "lammps_text"
 MARK = b"ITEM: TIMESTEP"
 ATOMS = b"ITEM: ATOMS"
-CHUNK_BYTES = 1 << 24
-#: Compressed bytes inflated per call: the pieces that come out (about 300 kB) stay in the CPU cache,
-#: which takes about a third less time than inflating 4 MB per call.
-INFLATE_BYTES = 1 << 16
-#: Columns LIGGGHTS writes as integers; every other column is read as float64.
-INTEGER_COLUMNS = frozenset({"id", "type", "mol", "id_multisphere", "ix", "iy", "iz", "proc", "procp1"})
-
-
-def _open(path: Path) -> IO[bytes]:
-    if path.name.endswith(".gz"):
-        return _gzip.open(path, "rb")  # type: ignore[return-value]
-    return open(path, "rb")
 
 
 def _find_mark(view: bytes | bytearray | mmap.mmap, start: int) -> int:
@@ -89,41 +75,9 @@ def _count_lines(view: bytes | bytearray | mmap.mmap, start: int, end: int) -> i
     return int(np.count_nonzero(np.frombuffer(view, np.uint8, end - start, start) == 0x0A))
 
 
-def _chunks(path: Path) -> Iterator[bytes]:
-    """The decompressed bytes of ``path`` in pieces, then one empty piece.
-
-    A ``.gz`` file is inflated by a decompressor object (ISA-L's, else zlib's) rather than a gzip
-    file object, so a file cut short (a killed run) yields everything up to the cut instead of
-    raising; concatenated gzip members are followed.
-    """
-    with open(path, "rb") as raw:
-        if not path.name.endswith(".gz"):
-            while chunk := raw.read(CHUNK_BYTES):
-                yield chunk
-            yield b""
-            return
-        inflater = _zlib.decompressobj(wbits=31)
-        while compressed := raw.read(INFLATE_BYTES):
-            try:
-                while compressed:
-                    out = inflater.decompress(compressed)
-                    if out:
-                        yield out
-                    compressed = inflater.unused_data if inflater.eof else b""
-                    if inflater.eof:
-                        inflater = _zlib.decompressobj(wbits=31)
-            except _zlib.error as exc:
-                raise ReadError(f"dump {path} is not a readable gzip file ({exc}); "
-                                f"decompress it with gunzip to see what it holds") from None
-        tail = inflater.flush()
-        if tail:
-            yield tail
-        yield b""
-
-
 def _step_from_name(path: Path) -> int:
-    digits = re.findall(r"\d+", path.name)
-    return int(digits[-1]) if digits else -1
+    parts = step_in_name(path)
+    return parts[1] if parts else -1
 
 
 def _parse_header(text: str, path: Path, offset: int) -> dict:
@@ -163,16 +117,15 @@ def _parse_header(text: str, path: Path, offset: int) -> dict:
         if key not in fields:
             raise ReadError(f"dump {path}: the frame header at byte {offset} has no {key} item; "
                             f"this is not a LIGGGHTS `dump custom` text file")
+    if fields["n_atoms"] < 0:
+        raise ReadError(f"dump {path}: the frame at step {fields['timestep']} says NUMBER OF ATOMS "
+                        f"{fields['n_atoms']}, a negative count; the file is damaged")
     return fields
 
 
 def first_timestep(path: Path) -> int:
     """The time step of the first frame of ``path``, from its first bytes only (for ordering files)."""
-    with _open(path) as handle:
-        try:
-            head = handle.read(4096)
-        except (OSError, EOFError):
-            head = b""
+    head = source.head(path, 4096)
     seen = re.match(rb"\s*ITEM: TIMESTEP\s*\n\s*(\d+)", head)
     return int(seen.group(1)) if seen else _step_from_name(path)
 
@@ -186,7 +139,7 @@ def _columns_to_read(ref: FrameRef, columns: list[str] | None) -> list[str]:
 
 
 def _numpy_type(column: str) -> type:
-    return np.int64 if column in INTEGER_COLUMNS else np.float64
+    return column_dtype(column)
 
 
 def _read_single_spaced(block: bytes, n_fields: int, order: list[int], ref: FrameRef) -> list[np.ndarray]:
@@ -196,7 +149,8 @@ def _read_single_spaced(block: bytes, n_fields: int, order: list[int], ref: Fram
     the asked ones: on four of LIGGGHTS' ten columns about twice as fast as pandas' C parser, whose
     tokeniser alone takes longer than that. ``n_fields`` counts LIGGGHTS' trailing space as an empty
     last field, typed as text and never read. Fields are named after the dump's columns, so that
-    polars' messages name the column of a value it cannot parse.
+    polars' messages name the column of a value it cannot parse. One line more than
+    ``NUMBER OF ATOMS`` is read, to see whether the frame holds more.
     """
     names = list(ref.columns) if len(set(ref.columns)) == len(ref.columns) else [f"column {i + 1}" for i in
                                                                                   range(len(ref.columns))]
@@ -204,27 +158,44 @@ def _read_single_spaced(block: bytes, n_fields: int, order: list[int], ref: Fram
     schema = {name: (pl.String if i >= len(ref.columns) else
                      pl.Int64 if ref.columns[i] in INTEGER_COLUMNS else pl.Float64) for i, name in enumerate(names)}
     table = pl.read_csv(block, has_header=False, separator=" ", quote_char=None, columns=order, schema=schema,
-                        n_rows=ref.n_atoms)
+                        n_rows=ref.n_atoms + 1)
     arrays = []
     for position in order:
         series = table.get_column(names[position])
         if series.null_count():
             raise ValueError(f"{series.null_count()} atom line(s) with no value in column {ref.columns[position]}")
-        arrays.append(series.to_numpy())
+        arrays.append(series.to_numpy(writable=True))
     return arrays
 
 
 def _read_whitespace(block: bytes, order: list[int], ref: FrameRef) -> list[np.ndarray]:
     """Columns ``order`` of atom lines split by any run of blanks (aligned columns, tabs), by pandas."""
-    table = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, usecols=order, engine="c", nrows=ref.n_atoms,
-                        dtype={p: _numpy_type(ref.columns[p]) for p in order}, na_filter=False)
+    table = pd.read_csv(io.BytesIO(block), sep=r"\s+", header=None, usecols=order, engine="c",
+                        nrows=ref.n_atoms + 1, dtype={p: _numpy_type(ref.columns[p]) for p in order},
+                        na_filter=False)
     return [table[p].to_numpy() for p in order]
+
+
+def _atom_lines(block: bytes | bytearray | mmap.mmap, start: int = 0, end: int | None = None) -> int:
+    """The number of non-blank lines in ``block[start:end]`` (for messages: it is slow)."""
+    return sum(1 for line in bytes(block[start:end]).splitlines() if line.strip())
+
+
+def count_error(ref: FrameRef, n_lines: int) -> ReadError:
+    """The error for a frame whose atom lines disagree with its ``NUMBER OF ATOMS``."""
+    return ReadError(f"dump {ref.path}, frame at step {ref.timestep}: ITEM: NUMBER OF ATOMS says {ref.n_atoms} "
+                     f"but the frame holds {n_lines} atom lines; the file is damaged or was edited: rerun the "
+                     f"run, or correct the count")
 
 
 def _parse_atoms(block: bytes, ref: FrameRef, names: list[str]) -> pd.DataFrame | None:
     """The columns ``names`` of the atom lines ``block`` (ending with a newline); None if it holds fewer
-    than ``ref.n_atoms`` lines."""
-    if ref.n_atoms == 0:
+    than ``ref.n_atoms`` lines, a ReadError if it holds more."""
+    if ref.n_atoms == 0 or not block.strip():
+        if block.strip():
+            raise count_error(ref, _atom_lines(block))
+        if ref.n_atoms:
+            return None
         return pd.DataFrame({name: np.empty(0, dtype=_numpy_type(name)) for name in names})
     first = block[:block.find(b"\n")]
     n_values = len(first.split())
@@ -232,20 +203,22 @@ def _parse_atoms(block: bytes, ref: FrameRef, names: list[str]) -> pd.DataFrame 
         raise ReadError(f"dump {ref.path}, frame at step {ref.timestep}: the first atom line holds {n_values} "
                         f"values but the ITEM: ATOMS line names {len(ref.columns)} columns "
                         f"({' '.join(ref.columns)}); the file is damaged or not written by `dump custom`")
-    order = sorted({ref.columns.index(name) for name in names})
+    order = sorted({ref.columns.index(name) for name in names}) or [0]
     try:
         if first[:1] != b" " and b"  " not in first and b"\t" not in first:
             arrays = _read_single_spaced(block, first.count(b" ") + 1, order, ref)
         else:
             arrays = _read_whitespace(block, order, ref)
-    except (ValueError, pd.errors.ParserError, pl.exceptions.PolarsError) as exc:
-        reason = str(exc).strip().splitlines()[0]
+    except (ValueError, OverflowError, pd.errors.ParserError, pl.exceptions.PolarsError) as exc:
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise ReadError(f"dump {ref.path}, frame at step {ref.timestep}: atom lines cannot be parsed "
                         f"({reason}); the file is damaged or not written by `dump custom`") from None
+    if len(arrays[0]) > ref.n_atoms:
+        raise count_error(ref, _atom_lines(block))
     if len(arrays[0]) < ref.n_atoms:
         return None
     by_position = dict(zip(order, arrays))
-    return pd.DataFrame({name: by_position[ref.columns.index(name)] for name in names})
+    return pd.DataFrame({name: by_position[ref.columns.index(name)] for name in names}, copy=False)
 
 
 def _parse_span(view: bytes | bytearray | mmap.mmap, start: int, end: int, ref: FrameRef,
@@ -257,18 +230,46 @@ def _parse_span(view: bytes | bytearray | mmap.mmap, start: int, end: int, ref: 
     return _parse_atoms(block, ref, names)
 
 
-Select = Callable[[FrameRef], bool]
+def _frame_at(view: bytes | bytearray | mmap.mmap, atoms: int, end: int, ref: FrameRef, fields: dict,
+              columns: list[str] | None, select: Select, last_in_file: bool) -> tuple[FrameRef, Frame | None]:
+    """One frame whose atom lines are ``view[atoms:end]``: parsed when selected, else its lines counted.
+
+    A frame with fewer lines than it says is cut short when it is the last of its file (a killed run),
+    and an error when another frame follows it.
+    """
+    frame = None
+    if select(ref):
+        table = _parse_span(view, atoms, end, ref, _columns_to_read(ref, columns))
+        if table is not None:
+            return ref, Frame(timestep=ref.timestep, time_s=fields["time_s"], box=ref.box, data=table, path=ref.path)
+    else:
+        ends_a_line = end == atoms or view[end - 1] == 0x0A
+        n_lines = _count_lines(view, atoms, end)
+        if n_lines > ref.n_atoms:
+            raise count_error(ref, _atom_lines(view, atoms, end))
+        if ends_a_line and n_lines == ref.n_atoms:
+            return ref, frame
+    if not last_in_file:
+        raise count_error(ref, _atom_lines(view, atoms, end))
+    return replace(ref, complete=False, extra={**ref.extra, "atom_lines": _atom_lines(view, atoms, end)}), None
+
+
+def _cut_header(view: bytes | bytearray | mmap.mmap, j: int, path: Path, offset: int) -> FrameRef:
+    """The ref of a frame whose header the file ends inside."""
+    seen = re.match(rb"ITEM: TIMESTEP\s*\n\s*(\d+)\s*\n", bytes(view[j:j + 64]))
+    step = int(seen.group(1)) if seen else _step_from_name(path)
+    return FrameRef(path=path, format=FORMAT, timestep=step, n_atoms=0, offset=offset, complete=False)
 
 
 def iter_file(path: Path, columns: list[str] | None,
-              select: Select = lambda ref: True) -> Iterator[tuple[FrameRef, Frame | None]]:
+              select: Select = select_all) -> Iterator[tuple[FrameRef, Frame | None]]:
     """Every frame of one file in one pass: ``(ref, frame)``, ``frame`` parsed when ``select(ref)``.
 
     A frame cut short comes with ``ref.complete`` False and ``frame`` None. The (decompressed) bytes
-    are read once, in large chunks; a frame is parsed as soon as the next ``ITEM: TIMESTEP`` or the
+    are read once, in large pieces; a frame is parsed as soon as the next ``ITEM: TIMESTEP`` or the
     end of the file closes it, so memory holds about one frame.
     """
-    if not path.name.endswith(".gz"):
+    if not source.is_gzip(path):
         yield from _iter_plain_file(path, columns, select)
         return
     buf = bytearray()
@@ -276,7 +277,10 @@ def iter_file(path: Path, columns: list[str] | None,
     fields: dict | None = None  # header of the frame being read
     atoms = 0  # index in buf where its atom lines start
     search_from = 0
-    for chunk in _chunks(path):
+    pieces = source.pieces(path)
+    eof = False
+    while not eof:
+        chunk = next(pieces, b"")
         eof = not chunk
         buf += chunk
         while True:
@@ -294,10 +298,7 @@ def iter_file(path: Path, columns: list[str] | None,
                 line_end = buf.find(b"\n", k) if k >= 0 else -1
                 if line_end < 0:  # the header is not all here
                     if eof:
-                        seen = re.match(rb"ITEM: TIMESTEP\s*\n\s*(\d+)\s*\n", bytes(buf[j:j + 64]))
-                        step = int(seen.group(1)) if seen else _step_from_name(path)
-                        yield FrameRef(path=path, format=FORMAT, timestep=step, n_atoms=0, offset=base + j,
-                                       complete=False), None
+                        yield _cut_header(buf, j, path, base + j), None
                         break
                     del buf[:j]
                     base += j
@@ -314,23 +315,12 @@ def iter_file(path: Path, columns: list[str] | None,
             ref = FrameRef(path=path, format=FORMAT, timestep=fields["timestep"], n_atoms=fields["n_atoms"],
                            offset=base + atoms, length=end - atoms, columns=fields["columns"], box=fields["box"],
                            extra={"frame_offset": fields["frame_offset"], "time_s": fields["time_s"]})
-            frame = None
-            if select(ref):
-                table = _parse_span(buf, atoms, end, ref, _columns_to_read(ref, columns))
-                if table is None:
-                    ref = replace(ref, complete=False)
-                else:
-                    frame = Frame(timestep=ref.timestep, time_s=fields["time_s"], box=ref.box, data=table, path=path)
-            elif _count_lines(buf, atoms, end) < ref.n_atoms:
-                ref = replace(ref, complete=False)
-            yield ref, frame
+            yield _frame_at(buf, atoms, end, ref, fields, columns, select, last_in_file=j < 0)
             del buf[:end]
             base += end
             fields, search_from = None, 0
             if j < 0:
                 break
-        if eof:
-            break
 
 
 def _iter_plain_file(path: Path, columns: list[str] | None,
@@ -346,9 +336,7 @@ def _iter_plain_file(path: Path, columns: list[str] | None,
                 k = view.find(ATOMS, j)
                 line_end = view.find(b"\n", k) if k >= 0 else -1
                 if line_end < 0:  # the header is cut short
-                    seen = re.match(rb"ITEM: TIMESTEP\s*\n\s*(\d+)\s*\n", view[j:j + 64])
-                    step = int(seen.group(1)) if seen else _step_from_name(path)
-                    yield FrameRef(path=path, format=FORMAT, timestep=step, n_atoms=0, offset=j, complete=False), None
+                    yield _cut_header(view, j, path, j), None
                     return
                 fields = _parse_header(view[j:line_end].decode("ascii", "replace"), path, j)
                 atoms = line_end + 1
@@ -357,19 +345,7 @@ def _iter_plain_file(path: Path, columns: list[str] | None,
                 ref = FrameRef(path=path, format=FORMAT, timestep=fields["timestep"], n_atoms=fields["n_atoms"],
                                offset=atoms, length=end - atoms, columns=fields["columns"], box=fields["box"],
                                extra={"frame_offset": j, "time_s": fields["time_s"]})
-                frame = None
-                ends_a_line = end == atoms or view[end - 1] == 0x0A
-                if select(ref):
-                    names = _columns_to_read(ref, columns)
-                    table = _parse_span(view, atoms, end, ref, names)
-                    if table is None:
-                        ref = replace(ref, complete=False)
-                    else:
-                        frame = Frame(timestep=ref.timestep, time_s=fields["time_s"], box=ref.box, data=table,
-                                      path=path)
-                elif not ends_a_line or _count_lines(view, atoms, end) < ref.n_atoms:
-                    ref = replace(ref, complete=False)
-                yield ref, frame
+                yield _frame_at(view, atoms, end, ref, fields, columns, select, last_in_file=following < 0)
                 position = end
 
 
@@ -381,11 +357,26 @@ def index_frames(path: Path) -> list[FrameRef]:
     return refs
 
 
+def _span(path: Path, offset: int, length: int) -> bytes:
+    """``length`` bytes of the decompressed stream of ``path`` from ``offset``."""
+    if not source.is_gzip(path):
+        with open(path, "rb") as handle:
+            handle.seek(offset)
+            return handle.read(length)
+    out = bytearray()
+    position = 0
+    for piece in source.pieces(path):
+        if position + len(piece) > offset:
+            out += piece[max(0, offset - position):]
+            if len(out) >= length:
+                break
+        position += len(piece)
+    return bytes(out[:length])
+
+
 def read_frame(ref: FrameRef, columns: list[str] | None) -> Frame:
     """Parse the asked columns of one indexed frame (random access by byte offset)."""
-    with _open(ref.path) as handle:
-        handle.seek(ref.offset)
-        data = handle.read(ref.length)
+    data = _span(ref.path, ref.offset, ref.length)
     table = _parse_span(data, 0, len(data), ref, _columns_to_read(ref, columns))
     if table is None:
         raise ReadError(f"frame at step {ref.timestep} of {ref.path} is cut short; rerun the run or delete that file")
