@@ -57,7 +57,7 @@ DUMPS = {
     "legacy-binary-gz": LEGACY_BINARY_GZ,
 }
 #: The registered reader of each entry of DUMPS.
-DUMP_FORMATS = {name: ("lammps_text" if name.startswith("text") else "vtu" if name.startswith("vtu")
+DUMP_FORMATS = {name: ("lammps_text" if name.startswith("text") else "xml_vtk" if name.startswith("vtu")
                        else "legacy_vtk") for name in DUMPS}
 TEXT_DUMPS = {k: v for k, v in DUMPS.items() if k.startswith("text")}
 #: Entries with one frame per file (the others hold all four frames in one file).

@@ -86,7 +86,7 @@ def test_an_empty_file_is_an_error(tmp_path):
 def test_a_format_can_be_forced_and_an_unknown_one_is_refused():
     got = [f.timestep for f in iter_frames(df.TEXT_ONE_FILE, ["x"], format="lammps_text")]
     assert got == list(df.TINY_STEPS)
-    with pytest.raises(ReadError, match=r"dump format 'xyz' is not known; choose one of lammps_text, legacy_vtk, vtu"):
+    with pytest.raises(ReadError, match=r"dump format 'xyz' is not known; choose one of lammps_text, legacy_vtk, xml_vtk"):
         list(iter_frames(df.TEXT_ONE_FILE, format="xyz"))
 
 
@@ -455,3 +455,67 @@ def test_gzip_dumps_are_read_with_zlib_where_isal_is_missing(source_without_isal
         got = [f.timestep for f in iter_frames(files[0], ["x"])]
     assert got == (list(df.TINY_STEPS) if keep == 1 else [9000, 9500, 10000])
     assert any(issubclass(w.category, TruncatedFrameWarning) for w in caught) == (keep < 1)
+
+
+# --- the XML parser against meshio and VTK's own writer ---------------------------------------------
+
+@pytest.mark.parametrize("path", sorted(df.TINY.glob("dump.*.vtu")), ids=lambda p: p.name)
+def test_the_xml_parser_reads_what_meshio_reads_from_liggghts_files(path):
+    import meshio
+
+    from postprocess.readers.xml_parse import parse_xml
+
+    ours = parse_xml(path.read_bytes(), path)
+    theirs = meshio.read(path)
+    np.testing.assert_array_equal(ours.points, theirs.points)
+    assert set(ours.point_data) == set(theirs.point_data)
+    for name, values in theirs.point_data.items():
+        np.testing.assert_array_equal(ours.point_data[name], values)
+    assert not ours.is_mesh()
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "zlib", "appended", "raw"])
+@pytest.mark.parametrize("kind", ["vtu", "vtp"])
+def test_the_xml_parser_reads_files_vtk_writes(kind, mode, tmp_path):
+    import pyvista as pv
+    import vtk
+
+    rng = np.random.default_rng(32452843)
+    cloud = pv.PolyData(rng.uniform(-1e-3, 1e-3, (9, 3)))
+    cloud.point_data["id"] = np.arange(1, 10, dtype=np.int32)
+    cloud.point_data["v"] = rng.normal(0, 1e-2, (9, 3))
+    cloud.point_data["radius"] = np.full(9, 1.5e-4)
+    data = cloud if kind == "vtp" else cloud.cast_to_unstructured_grid()
+    writer = vtk.vtkXMLPolyDataWriter() if kind == "vtp" else vtk.vtkXMLUnstructuredGridWriter()
+    writer.SetInputData(data)
+    writer.SetFileName(str(tmp_path / f"cloud_200.{kind}"))
+    {"ascii": writer.SetDataModeToAscii, "binary": writer.SetDataModeToBinary, "zlib": writer.SetDataModeToBinary,
+     "appended": writer.SetDataModeToAppended, "raw": writer.SetDataModeToAppended}[mode]()
+    writer.SetCompressorTypeToZLib() if mode == "zlib" else writer.SetCompressorTypeToNone()
+    if mode == "appended":
+        writer.EncodeAppendedDataOn()
+    if mode == "raw":
+        writer.EncodeAppendedDataOff()
+    assert writer.Write() == 1
+    path = tmp_path / f"cloud_200.{kind}"
+    if mode == "raw":
+        with pytest.raises(ReadError, match=r"(raw appended data are not read|not well-formed XML)"):
+            list(iter_frames(path))
+        return
+    frame = next(iter(iter_frames(path)))
+    assert frame.timestep == 200
+    np.testing.assert_allclose(frame.data[["x", "y", "z"]].to_numpy(), cloud.points, rtol=1e-6)
+    np.testing.assert_array_equal(frame.data["id"], np.arange(1, 10))
+    np.testing.assert_allclose(frame.data[["vx", "vy", "vz"]].to_numpy(), cloud.point_data["v"], rtol=1e-10)
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_an_xml_surface_mesh_is_not_a_frame(binary, tmp_path):
+    import pyvista as pv
+
+    mesh = pv.PolyData(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float), faces=np.array([3, 0, 1, 2]))
+    mesh.save(tmp_path / "mesh_100.vtp", binary=binary)
+    mesh.cast_to_unstructured_grid().save(tmp_path / "mesh_100.vtu", binary=binary)
+    for name in ("mesh_100.vtp", "mesh_100.vtu"):
+        with pytest.raises(NotParticlesError, match=r"holds a mesh \(lines or surfaces\), not grains"):
+            list(iter_frames(tmp_path / name))

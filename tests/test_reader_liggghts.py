@@ -19,7 +19,7 @@ pytestmark = pytest.mark.liggghts
 STEPS = (3000, 3500, 4000, 4500)
 COLUMNS = ["id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass"]
 PATTERNS = {"text": "post/dump*.liggghts", "legacy ascii": "post/grains_*.vtk", "legacy binary": "post/binary_*.vtk",
-            "vtu": "post/grains_*.vtu"}
+            "vtu": "post/grains_*.vtu", "vtu zlib": "post/zlib_*.vtu", "vtp": "post/poly_*.vtp"}
 
 
 def run_liggghts(folder: Path, deck: str) -> None:
@@ -46,6 +46,8 @@ def three_ways_frames(three_ways) -> dict[str, list]:
 
 def test_one_run_dumped_three_ways_reads_as_the_same_frames(three_ways, three_ways_frames):
     assert len(list((three_ways / "post").glob("grains_boundingBox_*.vtk"))) == 4  # matched by grains_*.vtk
+    assert b'compressor="vtkZLibDataCompressor"' in (three_ways / "post" / "zlib_3000.vtu").read_bytes()[:300]
+    assert b"BINARY" in (three_ways / "post" / "binary_3000.vtk").read_bytes()[:100]
     text = three_ways_frames["text"]
     assert [f.timestep for f in text] == list(STEPS)
     assert [f.time_s for f in text] == pytest.approx([0, 1.5e-3, 3e-3, 4.5e-3])

@@ -203,3 +203,31 @@ def test_plain_and_gzip_files_and_formats_can_be_mixed_in_one_call(tmp_path):
     got = list(iter_frames(str(tmp_path / "dump.*"), ["x"]))
     assert [f.timestep for f in got] == list(df.TINY_STEPS)
     assert [f.path.name for f in got] == ["dump.9000.txt.gz", "dump.9500.txt.gz", "dump.10000.txt", "dump.10500.vtk"]
+
+
+@pytest.fixture
+def streamed(monkeypatch):
+    """gzip text dumps read as a large one is: in small pieces (frame marks fall across pieces), not whole."""
+    from postprocess.readers import source
+
+    monkeypatch.setattr(source, "WHOLE_BYTES", 0)
+    monkeypatch.setattr(source, "INFLATE_BYTES", 997)
+
+
+@pytest.mark.parametrize("name", sorted(n for n in df.TEXT_DUMPS if n.endswith("-gz")))
+@pytest.mark.parametrize("keep", [1.0, 0.97, 0.5])
+def test_gzip_text_read_in_pieces_gives_the_same_frames(streamed, name, keep, tmp_path):
+    reference = frames(name, columns=df.TINY_COLUMNS)
+    files = copy_dumps(df.DUMPS[name], tmp_path)
+    if keep < 1:
+        truncate(max(files, key=step_of) if len(files) > 1 else files[0], keep, last_frame_only=len(files) == 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = list(iter_frames(str(tmp_path / Path(df.DUMPS[name]).name), list(df.TINY_COLUMNS),
+                               timestep_s=df.TINY_TIMESTEP_S, time_origin_step=df.TINY_SHAKE_START_STEP))
+    assert any(issubclass(w.category, TruncatedFrameWarning) for w in caught) == (keep < 1)
+    assert [f.timestep for f in got] == list(df.TINY_STEPS[:4 if keep == 1 else 3])
+    for ours, ref in zip(got, reference):
+        np.testing.assert_array_equal(ours.data.to_numpy(), ref.data.to_numpy())
+    assert [(r.offset, r.length) for r in index_frames(df.DUMPS[name])] == [
+        (r.offset, r.length) for r in index_frames(df.DUMPS[name].replace(".gz", ""))]

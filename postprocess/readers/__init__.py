@@ -70,7 +70,7 @@ register_format("lammps_text", "postprocess.readers.lammps_text", magic=(b"ITEM:
                 suffixes=(".txt", ".dump", ".liggghts", ".lammpstrj", ".atom"), description="text `dump custom`")
 register_format("legacy_vtk", "postprocess.readers.legacy_vtk", magic=(b"# vtk DataFile",), suffixes=(".vtk",),
                 description="legacy VTK of `dump custom/vtk`")
-register_format("vtu", "postprocess.readers.vtu", magic=(b"<VTKFile",), suffixes=(".vtu",),
+register_format("xml_vtk", "postprocess.readers.xml_vtk", magic=(b"<VTKFile",), suffixes=(".vtu", ".vtp"),
                 description="XML VTK of `dump custom/vtk`")
 
 

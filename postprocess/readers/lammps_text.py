@@ -191,12 +191,14 @@ def count_error(ref: FrameRef, n_lines: int) -> ReadError:
 def _parse_atoms(block: bytes, ref: FrameRef, names: list[str]) -> pd.DataFrame | None:
     """The columns ``names`` of the atom lines ``block`` (ending with a newline); None if it holds fewer
     than ``ref.n_atoms`` lines, a ReadError if it holds more."""
-    if ref.n_atoms == 0 or not block.strip():
-        if block.strip():
-            raise count_error(ref, _atom_lines(block))
-        if ref.n_atoms:
+    if ref.n_atoms == 0 or len(block) < 2 or not block[:64].strip():
+        if block.strip():  # only for a frame of no atoms, or one whose first 64 bytes are blank
+            if ref.n_atoms == 0:
+                raise count_error(ref, _atom_lines(block))
+        elif ref.n_atoms:
             return None
-        return pd.DataFrame({name: np.empty(0, dtype=_numpy_type(name)) for name in names})
+        else:
+            return pd.DataFrame({name: np.empty(0, dtype=_numpy_type(name)) for name in names})
     first = block[:block.find(b"\n")]
     n_values = len(first.split())
     if n_values != len(ref.columns):
@@ -272,6 +274,10 @@ def iter_file(path: Path, columns: list[str] | None,
     if not source.is_gzip(path):
         yield from _iter_plain_file(path, columns, select)
         return
+    if path.stat().st_size <= source.WHOLE_BYTES:  # inflated whole: parsed as a plain file's map is
+        data = source.read_all(path)
+        yield from _iter_view(data, len(data), path, columns, select)
+        return
     buf = bytearray()
     base = 0  # offset in the stream of buf[0]
     fields: dict | None = None  # header of the frame being read
@@ -331,22 +337,28 @@ def _iter_plain_file(path: Path, columns: list[str] | None,
         if size == 0:
             return
         with mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as view:
-            position = 0
-            while (j := _find_mark(view, position)) >= 0:
-                k = view.find(ATOMS, j)
-                line_end = view.find(b"\n", k) if k >= 0 else -1
-                if line_end < 0:  # the header is cut short
-                    yield _cut_header(view, j, path, j), None
-                    return
-                fields = _parse_header(view[j:line_end].decode("ascii", "replace"), path, j)
-                atoms = line_end + 1
-                following = _find_mark(view, atoms)
-                end = size if following < 0 else following
-                ref = FrameRef(path=path, format=FORMAT, timestep=fields["timestep"], n_atoms=fields["n_atoms"],
-                               offset=atoms, length=end - atoms, columns=fields["columns"], box=fields["box"],
-                               extra={"frame_offset": j, "time_s": fields["time_s"]})
-                yield _frame_at(view, atoms, end, ref, fields, columns, select, last_in_file=following < 0)
-                position = end
+            yield from _iter_view(view, size, path, columns, select)
+
+
+def _iter_view(view: bytes | mmap.mmap, size: int, path: Path, columns: list[str] | None,
+               select: Select) -> Iterator[tuple[FrameRef, Frame | None]]:
+    """:func:`iter_file` over the whole (decompressed) content ``view`` of a file."""
+    position = 0
+    while (j := _find_mark(view, position)) >= 0:
+        k = view.find(ATOMS, j)
+        line_end = view.find(b"\n", k) if k >= 0 else -1
+        if line_end < 0:  # the header is cut short
+            yield _cut_header(view, j, path, j), None
+            return
+        fields = _parse_header(view[j:line_end].decode("ascii", "replace"), path, j)
+        atoms = line_end + 1
+        following = _find_mark(view, atoms)
+        end = size if following < 0 else following
+        ref = FrameRef(path=path, format=FORMAT, timestep=fields["timestep"], n_atoms=fields["n_atoms"],
+                       offset=atoms, length=end - atoms, columns=fields["columns"], box=fields["box"],
+                       extra={"frame_offset": j, "time_s": fields["time_s"]})
+        yield _frame_at(view, atoms, end, ref, fields, columns, select, last_in_file=following < 0)
+        position = end
 
 
 def index_frames(path: Path) -> list[FrameRef]:

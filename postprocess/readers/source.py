@@ -35,6 +35,9 @@ CHUNK_BYTES = 1 << 24
 INFLATE_BYTES = 1 << 16
 #: Pieces the background inflater may run ahead of the parser: about 40 MB, the memory it may hold.
 AHEAD_PIECES = 128
+#: A gzip file up to this size (compressed) may be inflated whole into memory (about 4 times as many bytes);
+#: a larger one is read in pieces, so that memory holds about one frame.
+WHOLE_BYTES = 1 << 24
 
 
 def is_gzip(path: Path) -> bool:
@@ -48,8 +51,8 @@ def _not_gzip_error(path: Path, exc: Exception) -> ReadError:
                      f"what it holds")
 
 
-def _inflate(path: Path) -> Iterator[bytes]:
-    """The decompressed pieces of the gzip file ``path``, in the calling thread.
+def _inflate(path: Path, read_bytes: int = INFLATE_BYTES) -> Iterator[bytes]:
+    """The decompressed pieces of the gzip file ``path``, ``read_bytes`` compressed bytes at a time.
 
     Members are followed one after the other; bytes after the last member that do not start another
     (zero padding, garbage) end the stream, as they do for ``gunzip``.
@@ -57,7 +60,7 @@ def _inflate(path: Path) -> Iterator[bytes]:
     with open(path, "rb") as raw:
         inflater = _zlib.decompressobj(wbits=31)
         fresh = True  # the inflater has not been given a byte of its member yet
-        while compressed := raw.read(INFLATE_BYTES):
+        while compressed := raw.read(read_bytes):
             while compressed:
                 if fresh and not GZIP_MAGIC.startswith(compressed[:2]):
                     return
@@ -201,7 +204,7 @@ def head(path: Path, size: int = 4096) -> bytes:
             return start[:size]
     out = bytearray()
     try:
-        for piece in _inflate(path):
+        for piece in _inflate(path, read_bytes=1024):
             out += piece
             if len(out) >= size:
                 break

@@ -9,7 +9,6 @@ bounds are taken. These files give the frame's box and are never frames themselv
 from __future__ import annotations
 
 import re
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ from campaign.errors import ReadError
 from postprocess.readers import source
 from postprocess.readers.base import Box
 from postprocess.readers.legacy_parse import MAGIC, parse_legacy
+from postprocess.readers.xml_parse import parse_xml
 
 _BOX_NAME = re.compile(r"boundingBox_?\d|_boundingBox\.")
 
@@ -64,16 +64,13 @@ def _bounds(arrays: list[np.ndarray]) -> Box | None:
     return Box(lo=lo, hi=hi)  # type: ignore[arg-type]
 
 
-def _xml_box(data: bytes) -> Box | None:
-    root = ET.fromstring(data)
-    coordinates = root.find(".//Coordinates")
-    if coordinates is not None:  # RectilinearGrid: one array per axis
-        return _bounds([np.array((a.text or "").split(), dtype=float) for a in coordinates.iter("DataArray")])
-    points = root.find(".//Points/DataArray")  # a triclinic box: the corners of a hexahedron
-    if points is None or not (points.text or "").strip():
-        return None
-    corners = np.array(points.text.split(), dtype=float).reshape(-1, 3)  # type: ignore[union-attr]
-    return _bounds([corners[:, 0], corners[:, 1], corners[:, 2]])
+def _xml_box(data: bytes, path: Path) -> Box | None:
+    xml = parse_xml(data, path)
+    if xml.coordinates:  # RectilinearGrid: one array per axis
+        return _bounds(xml.coordinates)
+    if xml.points is not None:  # a triclinic box: the corners of a hexahedron
+        return _bounds([xml.points[:, k] for k in range(3)])
+    return None
 
 
 def read_box(path: Path | None) -> Box | None:
@@ -92,6 +89,6 @@ def read_box(path: Path | None) -> Box | None:
             if legacy.points is not None:
                 return _bounds([legacy.points[:, k] for k in range(3)])
             return None
-        return _xml_box(data)
-    except (ReadError, ET.ParseError, OSError, ValueError):
+        return _xml_box(data, path)
+    except (ReadError, OSError, ValueError):
         return None
