@@ -63,6 +63,7 @@ bench: deps
 	$(BIN)/python bench/theory.py
 	$(BIN)/python bench/dump_read.py
 	$(BIN)/python bench/dump_read.py --gzip
+	$(BIN)/python bench/dump_read.py --vtk
 	$(BIN)/python bench/run_overhead.py
 
 clean:

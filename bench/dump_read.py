@@ -1,6 +1,6 @@
 """Benchmark the text dump reader against a full pandas.read_csv and LPP's pure-Python reader.
 
-    .venv/bin/python bench/dump_read.py [--atoms 50000] [--frames 12] [--rounds 7] [--gzip]
+    .venv/bin/python bench/dump_read.py [--atoms 50000] [--frames 12] [--rounds 7] [--gzip] [--vtk]
 
 Writes synthetic LIGGGHTS `dump custom` frames (the deck's 10 columns, 6 significant digits, one
 file per frame) to a temporary folder, then, in each round, times one after the other on the same
@@ -15,6 +15,11 @@ The machine is shared, so only ratios are printed, each taken within one round (
 back to back, under about the same load): their median and range over the rounds, and whether each
 goal holds in the median and in how many rounds.
 Goals: iter_frames / read_csv <= 0.5, LPP reader / iter_frames >= 10.
+
+With ``--vtk`` the frames are legacy VTK POLYDATA (as ``dump custom/vtk`` writes: float points, int id
+and type, a 3-component v, radius and mass), written by VTK itself in ASCII and in BINARY, and
+``iter_frames`` (our parser, postprocess.readers.legacy_parse) is timed against VTK's own reader
+through pyvista. Goal: pyvista / iter_frames >= 1 (our parser is there because it is faster).
 """
 from __future__ import annotations
 
@@ -58,6 +63,55 @@ def write_frames(folder: Path, n_atoms: int, n_frames: int, compress: bool) -> l
         path.write_bytes(gzip.compress(payload, 6) if compress else payload)
         paths.append(path)
     return paths
+
+
+def write_vtk_frames(folder: Path, n_atoms: int, n_frames: int, binary: bool) -> list[Path]:
+    """The frames as legacy VTK 5.1 POLYDATA files written by VTK's own writer."""
+    import pyvista as pv
+    import vtk
+
+    rng = np.random.default_rng(15485863)
+    paths = []
+    for k in range(n_frames):
+        cloud = pv.PolyData(rng.uniform([-0.02, 0, 0], [0.02, 0.0012, 0.003], (n_atoms, 3)).astype(np.float32))
+        cloud.point_data["id"] = np.arange(1, n_atoms + 1, dtype=np.int32)
+        cloud.point_data["type"] = np.ones(n_atoms, dtype=np.int32)
+        cloud.point_data["v"] = rng.normal(0, 0.01, (n_atoms, 3))
+        cloud.point_data["radius"] = np.full(n_atoms, 0.00015)
+        cloud.point_data["mass"] = np.full(n_atoms, 3.74635e-08)
+        writer = vtk.vtkPolyDataWriter()
+        writer.SetInputData(cloud)
+        path = folder / f"dump_{10000 + 500 * k}.vtk"
+        writer.SetFileName(str(path))
+        writer.SetFileTypeToBinary() if binary else writer.SetFileTypeToASCII()
+        writer.Write()
+        paths.append(path)
+    return paths
+
+
+def read_pyvista(paths: list[Path]) -> float:
+    import pyvista as pv
+
+    return sum(float(np.asarray(pv.read(path).points[:, 0], dtype=float).sum()) for path in paths)
+
+
+def vtk_main(args: argparse.Namespace) -> None:
+    readers = {"ours": read_ours, "pyvista": read_pyvista}
+    for binary in (False, True):
+        with tempfile.TemporaryDirectory() as tmp:
+            paths = write_vtk_frames(Path(tmp), args.atoms, args.frames, binary)
+            size_mb = sum(p.stat().st_size for p in paths) / 1e6
+            sums = {name: reader(paths) for name, reader in readers.items()}  # also warms the page cache
+            assert abs(sums["ours"] - sums["pyvista"]) < 1e-6 * args.atoms * args.frames, sums
+            ratios = []
+            for round_ in range(args.rounds):
+                order = list(readers)[::(-1) ** round_]
+                seconds = {name: timed(readers[name], paths) for name in order}
+                ratios.append(seconds["pyvista"] / seconds["ours"])
+        kind = "BINARY" if binary else "ASCII"
+        print(f"{args.frames} frames x {args.atoms} atoms, legacy VTK {kind}, {size_mb:.0f} MB; ratios within each of "
+              f"{args.rounds} rounds: median [min - max]")
+        print(summary(f"VTK (pyvista) / iter_frames, {kind:6s}", ratios, 1, at_most=False, unit="x"))
 
 
 def read_ours(paths: list[Path]) -> float:
@@ -143,7 +197,11 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=12)
     parser.add_argument("--rounds", type=int, default=7, help="rounds of the three readers, back to back")
     parser.add_argument("--gzip", action="store_true", help="compress the frames")
+    parser.add_argument("--vtk", action="store_true", help="legacy VTK frames: our parser against VTK's reader")
     args = parser.parse_args()
+    if args.vtk:
+        vtk_main(args)
+        return
     readers = {"ours": read_ours, "full": read_full_pandas, "lpp": read_lpp}
     with tempfile.TemporaryDirectory() as tmp:
         paths = write_frames(Path(tmp), args.atoms, args.frames, args.gzip)

@@ -296,8 +296,8 @@ def _attributes(cursor: _Cursor, n: int, target: dict[str, np.ndarray]) -> None:
 
 
 def _header(cursor: _Cursor) -> tuple[str, str, bool, str]:
+    """The version, title and mode lines and the DATASET kind."""
     data = cursor.data
-    first_end = data.find(b"\n")
     if not data.startswith(MAGIC):
         raise cursor.error(f"it does not start with {MAGIC.decode()!r}")
     lines = []
@@ -307,8 +307,6 @@ def _header(cursor: _Cursor) -> tuple[str, str, bool, str]:
             raise CutShort
         lines.append(data[cursor.pos:end].decode("ascii", "replace").strip())
         cursor.pos = end + 1
-    version = data[:first_end].decode("ascii", "replace").split()[-1] if first_end > 0 else ""
-    title = data[first_end + 1:].split(b"\n", 1)[0].decode("ascii", "replace").strip() if first_end > 0 else ""
     words = cursor.line()
     assert words is not None
     mode = lines[2].upper()
@@ -316,7 +314,7 @@ def _header(cursor: _Cursor) -> tuple[str, str, bool, str]:
         raise cursor.error(f"the third line says {lines[2]!r}, not ASCII or BINARY")
     if words[0].upper() != "DATASET" or len(words) < 2:
         raise cursor.error(f"expected a DATASET line, found {' '.join(words)!r}")
-    return version, title, mode == "BINARY", words[1].upper()
+    return lines[0].split()[-1], lines[1], mode == "BINARY", words[1].upper()
 
 
 def parse_legacy(data: bytes, path: Path) -> LegacyData:

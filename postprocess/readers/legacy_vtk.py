@@ -85,8 +85,25 @@ def _frame(ref: FrameRef, legacy: LegacyData, columns: list[str] | None) -> Fram
 
 
 #: Keyword lines that only a mesh or a box has (a particle dump has POINTS, VERTICES and POINT_DATA).
-_NOT_PARTICLES = (b"\nPOLYGONS ", b"\nLINES ", b"\nTRIANGLE_STRIPS ", b"\nCELL_DATA ", b"\nCELL_TYPES ",
-                  b"\nDATASET RECTILINEAR_GRID", b"\nDATASET STRUCTURED", b"\nDATASET FIELD")
+_NOT_PARTICLES = (b"POLYGONS ", b"LINES ", b"TRIANGLE_STRIPS ", b"CELL_DATA ", b"CELL_TYPES ", b"DATASET RECTILINEAR",
+                  b"DATASET STRUCTURED", b"DATASET FIELD")
+
+
+def _may_not_be_particles(data: bytes) -> bool:
+    """Whether the file has a keyword line only a mesh or a box has (or is BINARY, which parses fast anyway).
+
+    The numbers of an ASCII file hold no capital letter, so a one-byte search (memchr) for each
+    keyword's first letter crosses them at memory speed and stops only at keyword lines.
+    """
+    if b"BINARY" in data[:256]:
+        return True
+    for word in _NOT_PARTICLES:
+        start = 0
+        while (at := data.find(word[:1], start)) >= 0:
+            if data.startswith(word, at) and (at == 0 or data[at - 1:at] == b"\n"):
+                return True
+            start = at + 1
+    return False
 
 
 def iter_file(path: Path, columns: list[str] | None,
@@ -94,11 +111,11 @@ def iter_file(path: Path, columns: list[str] | None,
     """The one frame of ``path`` as ``(ref, frame)``: ``frame`` None if not selected (then it is not parsed)
     or cut short (then ``ref.complete`` is False).
 
-    A file that may be a mesh or a box (it has one of their keyword lines) is parsed before ``select``
-    is asked, so that frames left out by ``every`` are counted among the frames of grains only.
+    A file that may be a mesh or a box (it has one of their keyword lines, or is BINARY) is parsed
+    before ``select`` is asked, so that frames left out by ``every`` are counted among frames of grains only.
     """
     data = source.read_all(path)
-    legacy = parse_legacy(data, path) if any(word in data for word in _NOT_PARTICLES) else None
+    legacy = parse_legacy(data, path) if _may_not_be_particles(data) else None
     ref = _ref(path, legacy)
     if not select(ref):
         yield ref, None

@@ -91,13 +91,17 @@ def _plain(path: Path) -> Iterator[bytes]:
 
 
 class _Inflater:
-    """Inflates one gzip file in a background thread, at most :data:`AHEAD_PIECES` ahead of its reader."""
+    """Inflates one gzip file in a background thread, at most :data:`AHEAD_PIECES` ahead of its reader.
+
+    A file of at most :data:`WHOLE_BYTES` is handed over whole, in one piece joined in the thread.
+    """
 
     _END = object()
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.key = _key(path)
+        self.whole = self.key[0] <= WHOLE_BYTES
         self._queue: queue.Queue = queue.Queue(maxsize=AHEAD_PIECES)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._work, name=f"inflate {path.name}", daemon=True)
@@ -114,9 +118,13 @@ class _Inflater:
 
     def _work(self) -> None:
         try:
-            for piece in _inflate(self.path):
-                if not self._put(piece):
+            if self.whole:
+                if not self._put(b"".join(_inflate(self.path))):
                     return
+            else:
+                for piece in _inflate(self.path):
+                    if not self._put(piece):
+                        return
         except BaseException as exc:  # handed to the reader, which raises it in its own thread
             self._put(exc)
             return
@@ -193,7 +201,8 @@ def pieces(path: Path) -> Iterator[bytes]:
 
 def read_all(path: Path) -> bytes:
     """The whole decompressed content of ``path`` (for one-frame files)."""
-    return b"".join(pieces(path))
+    parts = list(pieces(path))
+    return parts[0] if len(parts) == 1 else b"".join(parts)
 
 
 def head(path: Path, size: int = 4096) -> bytes:
