@@ -194,16 +194,20 @@ def test_a_negative_number_of_atoms_is_an_error(tmp_path):
 
 # --- bounding boxes and meshes are never frames ----------------------------------------------------
 
-@pytest.mark.parametrize("pattern", ["legacy/dump*", "binary/*.vtk.gz", "dump*.vt[ru]", "binary"])
-def test_bounding_boxes_that_a_pattern_or_folder_matches_are_left_out(pattern):
-    matched = [p.name for p in (df.TINY / pattern).parent.glob((df.TINY / pattern).name)] if "/" in pattern or "*" in \
-        pattern else [p.name for p in (df.TINY / pattern).iterdir()]
+@pytest.mark.parametrize("pattern", ["legacy/dump*.vtk", "binary/*.vtk.gz", "dump*.vt[ru]", "legacy folder"])
+def test_bounding_boxes_that_a_pattern_or_folder_matches_are_left_out(pattern, tmp_path):
+    if pattern == "legacy folder":
+        for path in (df.TINY / "legacy").glob("*.vtk"):
+            shutil.copy(path, tmp_path)
+        target: str | Path = tmp_path
+        matched = [p.name for p in tmp_path.iterdir()]
+    else:
+        target = str(df.TINY / pattern)
+        matched = [p.name for p in (df.TINY / pattern).parent.glob((df.TINY / pattern).name)]
     assert any("boundingBox" in name for name in matched)  # the pattern does match boxes
-    target = df.TINY / pattern
-    files = expand_paths(target if "*" not in pattern else str(target))
-    assert files and not any("boundingBox" in p.name for p in files)
-    steps = [f.timestep for f in iter_frames(target if "*" not in pattern else str(target), ["x"])]
-    assert sorted(set(steps)) == list(df.TINY_STEPS)
+    files = expand_paths(target)
+    assert len(files) == 4 and not any("boundingBox" in p.name for p in files)
+    assert [f.timestep for f in iter_frames(target, ["x"])] == list(df.TINY_STEPS)
 
 
 @pytest.mark.parametrize("box", ["legacy/dump.boundingBox_9000.vtk", "binary/dump.boundingBox_9000.vtk.gz",
@@ -248,6 +252,16 @@ def test_a_surface_mesh_is_not_a_frame_and_a_pattern_leaves_it_out(binary, tmp_p
     assert [f.timestep for f in iter_frames(tmp_path, ["x"], every=2)] == [9000, 10000]  # meshes are not counted
     with pytest.raises(ReadError, match=r"no file of .*mesh_\*\.vtk holds grains"):
         list(iter_frames(str(tmp_path / "mesh_*.vtk")))
+
+
+@pytest.mark.parametrize("second", ["dump.9500.txt.gz", "frame_9500.vtk"])
+def test_the_same_step_in_two_files_is_an_error(second, tmp_path):
+    for step in df.TINY_STEPS:
+        shutil.copy(df.TINY / f"dump.{step}.txt", tmp_path)
+    source = df.TINY / ("dump.9500.txt.gz" if second.endswith(".gz") else "legacy/dump.9500.vtk")
+    shutil.copy(source, tmp_path / second)
+    with pytest.raises(ReadError, match=r"step 9500 is in two files, .* name one series"):
+        list(iter_frames(tmp_path, ["x"]))
 
 
 def test_a_folder_reads_every_dump_in_it_and_nothing_else(tmp_path):

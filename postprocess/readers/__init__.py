@@ -260,6 +260,10 @@ def iter_frames(path_or_glob: str | Path | Sequence[str | Path], columns: Sequen
                         raise ReadError(f"frames are not in time order: step {ref.timestep} of {ref.path} comes "
                                         f"after step {last.timestep} of {last.path}; read overlapping dump files "
                                         f"separately")
+                    if last is not None and ref.timestep == last.timestep and ref.path != last.path:
+                        raise ReadError(f"step {ref.timestep} is in two files, {last.path} and {ref.path}: two dumps "
+                                        f"of the same frames (a plain and a gzip copy, or two dump lines) are read "
+                                        f"as one; name one series, e.g. post/name_*.vtk")
                     last = ref
                     if frame is None:
                         continue
