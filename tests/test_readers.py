@@ -231,3 +231,19 @@ def test_gzip_text_read_in_pieces_gives_the_same_frames(streamed, name, keep, tm
         np.testing.assert_array_equal(ours.data.to_numpy(), ref.data.to_numpy())
     assert [(r.offset, r.length) for r in index_frames(df.DUMPS[name])] == [
         (r.offset, r.length) for r in index_frames(df.DUMPS[name].replace(".gz", ""))]
+
+
+def test_no_inflating_thread_outlives_the_reading(tmp_path):
+    import threading
+    import time
+
+    def inflaters() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t.name.startswith("inflate ")]
+
+    assert [f.timestep for f in iter_frames(df.TEXT_PER_FRAME_GZ, ["x"])] == list(df.TINY_STEPS)
+    for _ in iter_frames(df.LEGACY_BINARY_GZ, ["x"]):
+        break  # stopped after the first frame: the next file was being inflated
+    deadline = time.monotonic() + 5
+    while inflaters() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not inflaters()
