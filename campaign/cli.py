@@ -48,20 +48,34 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
 
     # --- submit: campaign.backends.slurm --------------------------------------------------------
-    p = sub.add_parser("submit", help="submit the unfinished runs as one scheduler job array")
+    p = sub.add_parser("submit", help="submit the unfinished runs as scheduler job arrays (as many as the site needs)")
     p.add_argument("dir", type=Path)
     p.add_argument("--scheduler", default=None, help="backend (default: the profile's, else slurm)")
     p.add_argument("--partition", default=None)
     p.add_argument("--time", dest="time_limit", default=None, metavar="HH:MM:SS", help="time limit per run")
     p.add_argument("--ranks", type=int, default=None, help="MPI ranks per run (default: the profile's, else 1)")
-    p.add_argument("--throttle", type=int, default=None, metavar="M", help="at most M runs at a time")
+    p.add_argument("--throttle", type=int, default=None, metavar="M",
+                   help="at most M runs at a time, over every job array of the campaign")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                   help="at most N runs per job array (default: as many as the site's limits allow)")
+    p.add_argument("--max-submit-jobs", type=int, default=None, metavar="N",
+                   help="your jobs in the queue at once, where SLURM does not show MaxSubmitJobs; "
+                        "arrays that would pass it wait in campaign submit")
+    p.add_argument("--no-wait", action="store_true",
+                   help="queue only the arrays that fit in your queue now; the others stay planned")
     p.add_argument("--account", default=None)
     p.add_argument("--sbatch-arg", dest="sbatch_args", action="append", default=[], metavar="ARG",
                    help="an extra sbatch option, repeatable: --sbatch-arg=--qos=high")
-    p.add_argument("--dry-run", action="store_true", help="print the job script, submit nothing")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print every job script with its boundaries (rows, indices), submit nothing")
     p.add_argument("--only-failed", action="store_true", help="resubmit only failed, cancelled, timed-out runs")
     p.add_argument("--profile", type=Path, default=None,
                    help="cluster profile (default: DIR/cluster.toml, else ~/.config/campaign/cluster.toml)")
+
+    p = sub.add_parser("cancel", help="cancel every job of the campaign still in the queue, in all its arrays")
+    p.add_argument("dir", type=Path)
+    p.add_argument("--wait", type=float, default=60.0, metavar="S",
+                   help="seconds to wait for the cancelled tasks to end (default 60)")
 
     # --- predict: campaign.predict ----------------------------------------------------------------
     p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
@@ -117,11 +131,21 @@ def _dispatch(args: argparse.Namespace) -> int:
         result = submit_campaign(args.dir, scheduler=args.scheduler, profile_path=args.profile, ranks=args.ranks,
                                  partition=args.partition, time_limit=args.time_limit, throttle=args.throttle,
                                  account=args.account, extra_args=args.sbatch_args, dry_run=args.dry_run,
-                                 only_failed=args.only_failed)
+                                 only_failed=args.only_failed, chunk_size=args.chunk_size,
+                                 max_submit_jobs=args.max_submit_jobs, wait=not args.no_wait,
+                                 report=lambda line: print(f"campaign submit: {line}", file=sys.stderr, flush=True))
         if result.dry_run and result.script:
             print(result.script, end="")
         print(result.summary(CampaignLayout(args.dir), args.only_failed),
               file=sys.stderr if result.dry_run else sys.stdout)
+        return 0
+    if args.command == "cancel":
+        from campaign.cancel import cancel_campaign
+        from campaign.layout import CampaignLayout
+        if args.wait < 0:
+            raise SpecError(f"--wait = {args.wait} s must be >= 0 (seconds to wait for the tasks to end)")
+        cancelled = cancel_campaign(args.dir, wait_s=args.wait)
+        print(cancelled.summary(CampaignLayout(args.dir)))
         return 0
     if args.command == "predict":
         from campaign.predict import predict_campaign, print_prediction_summary

@@ -8,7 +8,9 @@
     account = "proj-granular"
     time = "04:00:00"                   # time limit per run, [D-]HH:MM:SS
     ranks = 4                           # MPI ranks per run
-    throttle = 50                       # at most this many runs at a time (--array=...%50)
+    throttle = 50                       # at most this many runs at a time, over the whole campaign
+    chunk_size = 500                    # runs per job array, by hand (default: the site's limits)
+    max_submit_jobs = 1000              # your jobs queued at once, where SLURM does not show MaxSubmitJobs
     cpus_per_node = 48                  # ranks above this are refused: a run must fit on one node
     launcher = "mpirun"                 # how a task starts its MPI ranks
     modules = ["openmpi/4.1", "liggghts/3.8"]   # `module load` lines of the job script
@@ -43,6 +45,8 @@ KEYS: dict[str, str] = {
     "time": "a time limit per run, \"[D-]HH:MM:SS\", e.g. \"04:00:00\"",
     "ranks": "MPI ranks per run, a whole number >= 1",
     "throttle": "runs at a time, a whole number >= 1",
+    "chunk_size": "runs per job array, a whole number >= 1",
+    "max_submit_jobs": "your jobs in the queue at once (the site's MaxSubmitJobs), a whole number >= 1",
     "cpus_per_node": "CPUs of one node, a whole number >= 1",
     "launcher": f"one of {', '.join(repr(x) for x in LAUNCHERS)}",
     "modules": "a list of module names, e.g. [\"openmpi/4.1\"]",
@@ -62,6 +66,8 @@ class ClusterProfile:
     time: str | None = None
     ranks: int | None = None
     throttle: int | None = None
+    chunk_size: int | None = None
+    max_submit_jobs: int | None = None
     cpus_per_node: int | None = None
     launcher: str = "mpirun"
     modules: list[str] = field(default_factory=list)
@@ -71,7 +77,12 @@ class ClusterProfile:
 
 @dataclass
 class SubmitOptions:
-    """What one submission asks of the scheduler (the profile's values, overridden on the command line)."""
+    """What one submission asks of the scheduler (the profile's values, overridden on the command line).
+
+    ``throttle`` is the runs at a time over the whole campaign (:mod:`campaign.chunks` splits it over
+    the arrays); ``chunk_size`` the runs per array, by hand; ``max_submit_jobs`` the user's jobs in the
+    queue at once, for sites whose scheduler does not show that limit.
+    """
 
     ranks: int = 1
     partition: str | None = None
@@ -80,6 +91,8 @@ class SubmitOptions:
     account: str | None = None
     extra_args: list[str] = field(default_factory=list)
     dry_run: bool = False
+    chunk_size: int | None = None
+    max_submit_jobs: int | None = None
 
 
 def time_limit_seconds(text: str, where: str = "time") -> int:
@@ -145,7 +158,7 @@ def parse_profile(doc: dict[str, Any], source: str = "cluster profile") -> Clust
         elif key == "time":
             time_limit_seconds(value, where)
             values[key] = value.strip()
-        elif key in ("ranks", "throttle", "cpus_per_node"):
+        elif key in ("ranks", "throttle", "chunk_size", "max_submit_jobs", "cpus_per_node"):
             values[key] = check_whole(value, where)
         elif key == "launcher":
             if value not in LAUNCHERS:
@@ -217,7 +230,8 @@ def find_profile(layout: CampaignLayout, explicit: Path | None = None) -> Cluste
 
 def resolve_options(profile: ClusterProfile, *, ranks: int | None = None, partition: str | None = None,
                     time_limit: str | None = None, throttle: int | None = None, account: str | None = None,
-                    extra_args: list[str] | None = None, dry_run: bool = False) -> SubmitOptions:
+                    extra_args: list[str] | None = None, dry_run: bool = False, chunk_size: int | None = None,
+                    max_submit_jobs: int | None = None) -> SubmitOptions:
     """Submit options from the profile, each overridden by the command-line value when one is given.
 
     Extra sbatch arguments add up: the profile's first, then the command line's (sbatch keeps the
@@ -225,8 +239,9 @@ def resolve_options(profile: ClusterProfile, *, ranks: int | None = None, partit
     """
     if ranks is not None:
         check_whole(ranks, "--ranks")
-    if throttle is not None:
-        check_whole(throttle, "--throttle")
+    for value, flag in ((throttle, "--throttle"), (chunk_size, "--chunk-size"), (max_submit_jobs, "--max-submit-jobs")):
+        if value is not None:
+            check_whole(value, flag)
     if time_limit is not None:
         time_limit_seconds(time_limit, "--time")
     for arg in extra_args or []:
@@ -245,6 +260,8 @@ def resolve_options(profile: ClusterProfile, *, ranks: int | None = None, partit
         account=account if account is not None else profile.account,
         extra_args=[*profile.sbatch_args, *(extra_args or [])],
         dry_run=dry_run,
+        chunk_size=chunk_size if chunk_size is not None else profile.chunk_size,
+        max_submit_jobs=max_submit_jobs if max_submit_jobs is not None else profile.max_submit_jobs,
     )
 
 

@@ -8,7 +8,8 @@ the script only through the filters ``shell_quote`` / ``shell_join`` of :mod:`ca
 Each task runs ``campaign run DIR --ranks R --retry-failed --task-index I --expect-run-id RUN_ID`` with
 the ``campaign`` of the environment that submitted (:func:`campaign_command`), so a task finds the same
 installation and records its state with the same code as a local run. Task indices are manifest rows
-(:func:`task_indices`).
+(:func:`task_indices`); an array of rows above the site's highest task index numbers its tasks from 0
+and adds its ``offset`` (:mod:`campaign.chunks`).
 """
 from __future__ import annotations
 
@@ -40,6 +41,9 @@ class JobScript:
     modules: list[str] = field(default_factory=list)
     directives: list[str] = field(default_factory=list)
     version: str = __version__
+    #: the scheduler's task index + offset = the manifest row (0 unless the array's rows pass the site's
+    #: highest index; see :mod:`campaign.chunks`)
+    offset: int = 0
 
 
 def render_job_script(template: str, script: JobScript) -> str:

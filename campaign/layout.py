@@ -205,6 +205,11 @@ class CampaignLayout:
         return self.root / f".{SCHEDULER}.lock"
 
     @property
+    def scheduler_record_lock(self) -> Path:
+        """Held for the moment ``scheduler.json`` is read and rewritten (a submit and a cancel may overlap)."""
+        return self.root / f".{SCHEDULER}.record.lock"
+
+    @property
     def cluster_profile(self) -> Path:
         return self.root / CLUSTER_PROFILE
 

@@ -6,13 +6,14 @@ The pieces, each small and tested on its own:
   (own record merged with the scheduler's view); :func:`select_runs` picks the runs a submission
   takes from those states; :func:`settle_ended_tasks` records the end a killed task could not.
 * :func:`submit_campaign`: the whole command, called by the CLI. The scheduler
-  (:class:`campaign.backends.base.Scheduler`) does the rest: job arrays, their scripts
-  (:mod:`campaign.jobscript`), queueing, and the record in ``scheduler.json`` (:mod:`campaign.submissions`).
+  (:class:`campaign.backends.base.Scheduler`) does the rest: job arrays under the site's limits with
+  the throttle across them (:mod:`campaign.chunks`), their scripts (:mod:`campaign.jobscript`),
+  queueing, and the record in ``scheduler.json`` (:mod:`campaign.submissions`).
 """
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -86,7 +87,7 @@ def settle_ended_tasks(layout: CampaignLayout, rows: Mapping[str, RunStatus], ru
 @dataclass
 class SubmitResult:
     """What ``campaign submit`` did: the job arrays it queued (none for a dry run or nothing to do), the
-    runs, and the script text (every array's, one after the other)."""
+    runs it took, and the script text (every array's, one after the other, with its boundaries in a dry run)."""
 
     submissions: list[Submission]
     run_ids: list[str]
@@ -94,6 +95,14 @@ class SubmitResult:
     counts: dict[str, int]
     dry_run: bool
     backend: str = "slurm"
+    #: the job arrays a dry run would queue
+    planned_arrays: int = 0
+
+    @property
+    def left(self) -> list[str]:
+        """Runs taken but not queued (an array that found no room, or stopped waiting for it): still planned."""
+        queued = {r for s in self.submissions for r in s.tasks.values()}
+        return [] if self.dry_run else [r for r in self.run_ids if r not in queued]
 
     @property
     def job_ids(self) -> list[str]:
@@ -112,26 +121,38 @@ class SubmitResult:
                          f"campaign submit {layout.root} --only-failed")
             return f"nothing to submit ({tally}){hint}"
         if self.dry_run:
-            return f"dry run: {len(self.run_ids)} run(s) would be submitted ({tally}); nothing was queued"
-        scripts = ", ".join(str(layout.root / s.script) for s in self.submissions)
-        arrays = "array job" if len(self.submissions) == 1 else "array jobs"
-        return (f"submitted {len(self.run_ids)} run(s) as {self.backend} {arrays} {', '.join(self.job_ids)} "
-                f"(script {scripts}); watch them with: campaign status {layout.root}")
+            arrays = "" if self.planned_arrays < 2 else f" in {self.planned_arrays} job arrays"
+            return f"dry run: {len(self.run_ids)} run(s) would be submitted{arrays} ({tally}); nothing was queued"
+        left = (f"; {len(self.left)} run(s) not queued yet stay planned: campaign submit {layout.root} queues them"
+                if self.left else "")
+        if not self.submissions:
+            return f"nothing queued{left}"
+        queued = len(self.run_ids) - len(self.left)
+        if len(self.submissions) == 1:
+            return (f"submitted {queued} run(s) as {self.backend} array job {self.job_id} (script "
+                    f"{layout.root / self.submissions[0].script}){left}; watch them with: campaign status {layout.root}")
+        return (f"submitted {queued} run(s) as {len(self.submissions)} {self.backend} array jobs "
+                f"{', '.join(self.job_ids)} (scripts in {layout.jobs_dir}){left}; watch them with: "
+                f"campaign status {layout.root}; stop them all with: campaign cancel {layout.root}")
 
 
 def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_path: Path | None = None,
                     ranks: int | None = None, partition: str | None = None, time_limit: str | None = None,
                     throttle: int | None = None, account: str | None = None,
                     extra_args: list[str] | None = None, dry_run: bool = False,
-                    only_failed: bool = False) -> SubmitResult:
+                    only_failed: bool = False, chunk_size: int | None = None, max_submit_jobs: int | None = None,
+                    wait: bool = True, report: Callable[[str], None] | None = None) -> SubmitResult:
     """Submit the unfinished runs of the campaign in ``directory`` (see the module docstring).
 
     Command-line values override the cluster profile's (:func:`campaign.cluster.resolve_options`).
+    ``report`` gets a line for each job array as it is queued, or while it waits for room in the
+    user's queue (``wait``; without it, such an array and the ones after it stay planned).
     """
     layout = CampaignLayout(Path(directory).absolute()).require()
     profile = find_profile(layout, profile_path)
     options = resolve_options(profile, ranks=ranks, partition=partition, time_limit=time_limit,
-                              throttle=throttle, account=account, extra_args=extra_args, dry_run=dry_run)
+                              throttle=throttle, account=account, extra_args=extra_args, dry_run=dry_run,
+                              chunk_size=chunk_size, max_submit_jobs=max_submit_jobs)
     name = with_scheduler(profile, scheduler)
     if name == "local":
         raise SpecError("--scheduler local does not queue jobs; run the campaign with: campaign run DIR")
@@ -150,11 +171,13 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
             if not run_ids:
                 return SubmitResult([], [], "", counts, dry_run, name)
             if dry_run:
-                return SubmitResult([], run_ids, backend.render(layout, run_ids, options), counts, True, name)
+                plan = backend.prepare(layout, run_ids, options)
+                return SubmitResult([], run_ids, backend.render_plan(plan), counts, True, name, len(plan.arrays))
             settle_ended_tasks(layout, rows, run_ids)
-            submissions = backend.submit(layout, run_ids, options)
+            submissions = backend.submit(layout, run_ids, options, report=report, wait=wait)
             script = "".join((layout.root / s.script).read_text(encoding="utf-8") for s in submissions)
             return SubmitResult(submissions, run_ids, script, counts, False, name)
     except Timeout as exc:
-        raise RunError(f"another campaign submit holds {layout.scheduler_lock} for over 60 s; wait for it, "
-                       f"or delete the file if no submit is running") from exc
+        raise RunError(f"another campaign submit holds {layout.scheduler_lock} for over 60 s (it may be waiting "
+                       f"for room in your queue); wait for it, stop it with Ctrl-C, or delete the file if no "
+                       f"submit is running") from exc

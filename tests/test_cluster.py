@@ -37,7 +37,7 @@ def test_full_profile_reads_every_key(tmp_path):
 @pytest.mark.parametrize("doc, match", [
     ({"partion": "x"}, r"unknown key 'partion'; did you mean 'partition'\?"),
     ({"cpus": 4}, r"unknown key 'cpus'; did you mean 'cpus_per_node'\?"),
-    ({"colour": "blue"}, r"unknown key 'colour'; known keys: account, cpus_per_node"),
+    ({"colour": "blue"}, r"unknown key 'colour'; known keys: account, chunk_size, cpus_per_node"),
     ({"ranks": "4"}, r"ranks = '4' must be a whole number >= 1, not a str"),
     ({"ranks": 2.5}, r"ranks = 2.5 must be a whole number >= 1, not a float"),
     ({"ranks": True}, r"ranks = True must be a whole number"),

@@ -199,7 +199,7 @@ class _TwoArrays(SlurmBackend):
         super().__init__(*args, **kwargs)
         self.second_partition = second_partition
 
-    def arrays(self, layout, tasks, options):
+    def arrays(self, layout, tasks, options, limits):
         first, second = dict(list(tasks.items())[:2]), dict(list(tasks.items())[2:])
         return [JobArray(first, options), JobArray(second, replace(options, partition=self.second_partition))]
 
@@ -225,7 +225,9 @@ def test_one_submission_records_each_of_its_arrays(slurm_cluster, tmp_path):
     assert {r: v.state for r, v in backend.views(layout).items()} == {"r0": "done", "r1": "done", "r2": "done"}
 
     refused = _TwoArrays(command=[str(fake)], second_partition="no-such-partition")
-    with pytest.raises(RunError, match="sbatch --parsable .* exited with 1: .*[Pp]artition"):
+    with pytest.raises(RunError, match=r"(?s)sbatch --parsable .* exited with 1: .*[Pp]artition.*; 1 job array\(s\) "
+                                       r"queued before it stay queued \(\d+\); the runs of job array 2 and after "
+                                       r"stay planned"):
         refused.submit(layout, ["r0", "r1", "r3"], SubmitOptions())
     recorded = read_submissions(layout)
     assert [s.number for s in recorded] == [1, 2, 3] and recorded[-1].tasks == {0: "r0", 1: "r1"}

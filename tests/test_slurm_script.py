@@ -14,6 +14,7 @@ import pytest
 
 from campaign import __version__, shell
 from campaign.backends.slurm import SlurmBackend, array_spec, expand_array_indices, job_name, sbatch_directives
+from campaign.chunks import ArrayLimits
 from campaign.cli import main
 from campaign.cluster import SubmitOptions, parse_profile, resolve_options
 from campaign.errors import LayoutError, SpecError
@@ -40,6 +41,13 @@ def check_golden(name: str, text: str) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
     assert path.read_text() == text, f"{name} differs from its golden copy (see this module's docstring)"
+
+
+def one_script(backend: SlurmBackend, layout: CampaignLayout, run_ids: list[str], options: SubmitOptions,
+               number: int | None = None) -> str:
+    """The one job script a submission of ``run_ids`` writes, with no site limit (no SLURM needed)."""
+    (prepared,) = backend.prepare(layout, run_ids, options, number, limits=ArrayLimits()).arrays
+    return prepared.script
 
 
 def portable(text: str, root: Path) -> str:
@@ -102,7 +110,7 @@ def test_campaign_command_is_this_environment(monkeypatch, tmp_path):
 def test_golden_slurm_script_plain(tmp_path):
     layout = fake_campaign(tmp_path / "camp")
     backend = SlurmBackend(command=["/opt/venv/bin/campaign"])
-    text = backend.render(layout, [RUN_IDS[0], RUN_IDS[1], RUN_IDS[3]], SubmitOptions())
+    text = one_script(backend, layout, [RUN_IDS[0], RUN_IDS[1], RUN_IDS[3]], SubmitOptions())
     check_golden("slurm-plain.sh", portable(text, layout.root))
 
 
@@ -113,7 +121,7 @@ def test_golden_slurm_script_with_profile_and_overrides(tmp_path):
                              "modules": ["openmpi/4.1", "liggghts/3.8"], "sbatch_args": ["--qos=normal"]})
     options = resolve_options(profile, time_limit="1-00:00:00", throttle=2, extra_args=["--mem-per-cpu=2G"])
     backend = SlurmBackend(profile=profile, command=["/opt/venv/bin/python", "-m", "campaign.cli"])
-    text = backend.render(layout, RUN_IDS[1:], options, number=3)
+    text = one_script(backend, layout, RUN_IDS[1:], options, number=3)
     check_golden("slurm-profile.sh", portable(text, layout.root))
     assert "#SBATCH --ntasks=4" in text and "--ranks 4" in text and "#SBATCH --array=1-3%2" in text
 
@@ -161,7 +169,7 @@ def test_base_script_runs_the_task_command_with_the_index(tmp_path):
 def test_task_indices_refuse_runs_outside_the_manifest(tmp_path):
     layout = fake_campaign(tmp_path / "camp")
     with pytest.raises(LayoutError, match="not in .*manifest.csv; plan the campaign again"):
-        SlurmBackend(command=["c"]).render(layout, ["not-a-run"], SubmitOptions())
+        SlurmBackend(command=["c"]).render(layout, ["not-a-run"], SubmitOptions(), limits=ArrayLimits())
 
 
 @pytest.mark.parametrize("only_failed, picked", [(False, ["p1", "fi", "fm", "p2"]),

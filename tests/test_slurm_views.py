@@ -212,15 +212,22 @@ def test_no_submission_means_no_scheduler_call(tmp_path, fake_slurm):
     assert fake.calls == []
 
 
-def test_submit_refuses_indices_above_max_array_size(tmp_path, fake_slurm):
+def test_check_refuses_an_array_above_max_array_size(tmp_path, fake_slurm):
+    """Arrays split by the base class never pass MaxArraySize; a scheduler whose own ``arrays`` does is
+    refused before anything is written or queued."""
+    from campaign.backends.base import JobArray
     from campaign.cluster import SubmitOptions
+
+    class OneArray(SlurmBackend):
+        def arrays(self, layout, tasks, options, limits):
+            return [JobArray(tasks, options)]
+
     fake = fake_slurm("", max_array_size=3)
     layout = campaign_with_submissions(tmp_path / "camp")
-    backend = SlurmBackend(command=["c"])
-    with pytest.raises(RunError, match=r"manifest row 3 is above this cluster's array task limit "
-                                       r"\(MaxArraySize = 3, so indices 0-2\); split the campaign"):
-        backend.submit(layout, ["r0", "r3"], SubmitOptions())
-    assert not any(call[0] == "sbatch" for call in fake.calls)
+    with pytest.raises(RunError, match=r"job array 1 has task index 3, above this cluster's MaxArraySize = 3 "
+                                       r"\(indices 0-2\)"):
+        OneArray(command=["c"]).submit(layout, ["r0", "r3"], SubmitOptions())
+    assert not any(call[0] == "sbatch" for call in fake.calls) and not (layout.root / "jobs").exists()
 
 
 def test_only_failed_settles_a_running_state_whose_task_timed_out(tmp_path, fake_slurm, monkeypatch):
@@ -268,3 +275,38 @@ def test_merge_views(own, cause, view, shown):
     state = RunState(run_id="r", state=own, cause=cause)
     merged = merge_views({"r": state}, {"r": SchedulerView("r", view, "9_0", f"SLURM 9_0 {view.upper()}")})
     assert merged["r"].state == shown
+
+
+def test_views_of_an_array_with_an_offset_and_of_tasks_cancelled_while_pending(tmp_path, fake_slurm):
+    """Task 40_1 of an array at offset 4 is manifest row 5. Tasks cancelled while pending leave no line SLURM
+    keeps once it forgets them (jobcomp writes one for the array, without task ids): the record of
+    ``campaign cancel`` says cancelled. (MinJobAge is 600 s on the test cluster, so this is faked.)"""
+    root = tmp_path / "camp"
+    root.mkdir()
+    (root / "manifest.csv").write_text("run_id\n" + "".join(f"r{i}\n" for i in range(7)))
+    layout = CampaignLayout(root)
+    record_submission(layout, Submission("slurm", "39", 1, "jobs/submit-1.sh", "2026-12-14T01:00:00+00:00",
+                                         {0: "r0", 1: "r1", 2: "r2", 3: "r3"}, {}, cancelled_at="2026-12-14T01:05:00+00:00"))
+    record_submission(layout, Submission("slurm", "40", 2, "jobs/submit-2.sh", "2026-12-14T01:00:01+00:00",
+                                         {4: "r4", 5: "r5", 6: "r6"}, {}, offset=4, after=["39"]))
+    jobcomp = ("JobId=41 JobState=CANCELLED SubmitTime=2026-12-14T01:00:00 ArrayJobId=39 ArrayTaskId=0 ExitCode=0:0\n"
+               "JobId=39 JobState=CANCELLED SubmitTime=2026-12-14T01:00:00 ExitCode=0:0\n")
+    fake_slurm("40|0|RUNNING|None\n40|1|PENDING|JobArrayTaskLimit\n", jobcomp=jobcomp)
+    views = SlurmBackend(command=["c"]).views(layout)
+    assert views["r4"] == SchedulerView("r4", "running", "40_0", "SLURM 40_0 RUNNING")
+    assert views["r5"] == SchedulerView("r5", "queued", "40_1", "SLURM 40_1 PENDING, reason JobArrayTaskLimit")
+    assert "r6" not in views  # neither SLURM nor a cancel says anything of it
+    assert views["r0"].state == "cancelled" and views["r0"].detail == "SLURM 39_0 CANCELLED"  # it ran: jobcomp
+    assert views["r2"] == SchedulerView("r2", "cancelled", "39_2", "SLURM 39_2 cancelled by campaign cancel at "
+                                                                   "2026-12-14T01:05:00+00:00")
+
+
+def test_scheduler_json_of_schema_1_reads_with_offset_0(tmp_path):
+    import json
+    from campaign.submissions import read_submissions
+    (tmp_path / "manifest.csv").write_text("run_id\nr0\n")
+    (tmp_path / "scheduler.json").write_text(json.dumps({"schema": 1, "submissions": [
+        {"backend": "slurm", "job_id": "7", "number": 1, "script": "jobs/submit-1.sh", "submitted_at": "",
+         "tasks": {"0": "r0"}, "options": {}}]}))
+    (submission,) = read_submissions(CampaignLayout(tmp_path))
+    assert (submission.offset, submission.after, submission.cancelled_at) == (0, [], "")

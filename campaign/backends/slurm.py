@@ -1,19 +1,25 @@
 """The SLURM scheduler: the hooks of :class:`campaign.backends.base.Scheduler`, and SLURM's view of its tasks.
 
-The generic flow (script, queue, job id, record) is the base class's. Here: the job script is
-``templates/jobs/slurm.sh.j2`` with ``#SBATCH`` directives (:func:`sbatch_directives`; one array task
-per run, ``--array`` indices = manifest row indices), queued with ``sbatch --parsable``
-(:func:`parse_sbatch_job_id`), refused beforehand when a row is above the cluster's ``MaxArraySize``.
-``views`` reads, for the recorded array jobs, ``squeue -t all -r`` (queued, running and recently ended
-tasks), ``scontrol -o show job`` (exit codes) and, where SLURM writes one, the ``jobcomp/filetxt``
-file (one permanent line per ended task; it keeps tasks that ended before their run wrote a state:
-TIMEOUT, CANCELLED, NODE_FAIL).
+The generic flow (limits, arrays, script, queue, job id, record) is the base class's. Here: the job
+script is ``templates/jobs/slurm.sh.j2`` with ``#SBATCH`` directives (:func:`sbatch_directives`; one
+array task per run, ``--array`` indices = manifest rows less the array's offset), queued with
+``sbatch --parsable`` (:func:`parse_sbatch_job_id`), after other arrays with
+``--dependency=afterany:...`` (the throttle across the campaign). The limits come from
+``scontrol show config`` (``MaxArraySize``, ``SchedulerParameters=max_array_tasks``) and the user's
+association (``scontrol -o show assoc_mgr``: ``MaxSubmitJobs``, visible only where SLURM keeps
+accounting), else from the options. ``views`` reads, for the recorded array jobs, ``squeue -t all -r``
+(queued, running and recently ended tasks), ``scontrol -o show job`` (exit codes) and, where SLURM
+writes one, the ``jobcomp/filetxt`` file (one permanent line per ended task; it keeps tasks that ended
+before their run wrote a state: TIMEOUT, CANCELLED, NODE_FAIL). ``campaign cancel`` is ``scancel``
+of every recorded array still in ``squeue``.
 
 Every parser here is a pure function of the programs' text, tested on real output; every program
 runs through :func:`campaign.shell.run`.
 """
 from __future__ import annotations
 
+import os
+import pwd
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
@@ -21,8 +27,10 @@ from datetime import datetime, timedelta
 from pathlib import Path
 
 from campaign import shell
-from campaign.backends.base import JobArray, Scheduler, SchedulerView
-from campaign.errors import RunError, SpecError
+from campaign.backends.base import JobArray, Scheduler, SchedulerView, SubmitPlan
+from campaign.chunks import ArrayLimits, index_ranges
+from campaign.cluster import SubmitOptions
+from campaign.errors import CampaignError, RunError, SpecError
 from campaign.layout import CampaignLayout
 from campaign.render import shell_quote
 from campaign.submissions import Submission, read_submissions
@@ -83,20 +91,9 @@ def array_spec(indices: Iterable[int], throttle: int | None = None) -> str:
     '0-2,5,7-8%2'
     """
     ordered = sorted(set(indices))
-    if not ordered:
-        raise SpecError("a job array needs at least one task index")
-    if ordered[0] < 0:
+    if ordered and ordered[0] < 0:
         raise SpecError(f"array task index {ordered[0]} is negative; indices are 0-based manifest rows")
-    parts: list[str] = []
-    start = prev = ordered[0]
-    for index in [*ordered[1:], None]:
-        if index is not None and index == prev + 1:
-            prev = index
-            continue
-        parts.append(str(start) if start == prev else f"{start}-{prev}")
-        if index is not None:
-            start = prev = index
-    text = ",".join(parts)
+    text = index_ranges(ordered)
     if throttle is not None:
         if throttle < 1:
             raise SpecError(f"--throttle = {throttle} must be a whole number >= 1 (runs at a time)")
@@ -210,6 +207,44 @@ def parse_config(text: str) -> dict[str, str]:
     return config
 
 
+def config_number(config: dict[str, str], key: str) -> int | None:
+    """A whole-number setting of ``scontrol show config`` (``MaxArraySize = 1001``), None if absent."""
+    value = config.get(key, "").split()[0] if config.get(key, "").strip() else ""
+    return int(value) if value.isdigit() else None
+
+
+def max_array_tasks(config: dict[str, str]) -> int | None:
+    """``max_array_tasks`` of ``SchedulerParameters`` (``bf_continue,max_array_tasks=1000``), None if unset."""
+    match = re.search(r"(?:^|,)max_array_tasks=(\d+)", config.get("SchedulerParameters", ""))
+    return int(match.group(1)) if match else None
+
+
+def parse_assoc_limits(text: str, user: str, account: str | None = None) -> int | None:
+    """The user's ``MaxSubmitJobs`` from ``scontrol -o show assoc_mgr users=USER flags=assoc``, None if none.
+
+    Each association of the user is one line (``ClusterName=c Account=a UserName=u(1000) Partition= ...
+    MaxSubmitJobs=100(12) ...``; ``MaxSubmitJobs=`` without a number means no limit). With ``account``,
+    only that account's associations count, else the default one (``DefAssoc=Yes``) if it is shown;
+    of several, the lowest limit holds.
+    """
+    lines = [line for line in text.splitlines() if re.search(rf"(?:^|\s)UserName={re.escape(user)}\(", line)]
+    if account:
+        lines = [line for line in lines if _field(line, "Account") == account]
+    else:
+        lines = [line for line in lines if _field(line, "DefAssoc") == "Yes"] or lines
+    limits = []
+    for line in lines:
+        match = re.search(r"(?:^|\s)MaxSubmitJobs=(\d+)", line)
+        if match:
+            limits.append(int(match.group(1)))
+    return min(limits) if limits else None
+
+
+def user_name() -> str:
+    """The name SLURM knows the submitting user by."""
+    return pwd.getpwuid(os.getuid()).pw_name
+
+
 def _slurm_time(text: str) -> datetime | None:
     """A time stamp as an aware datetime: SLURM's are local time (``2024-05-01T12:00:00``), ours UTC ISO."""
     try:
@@ -248,34 +283,109 @@ class SlurmBackend(Scheduler):
 
     name = "slurm"
     template = "slurm.sh.j2"
-    programs = ("sbatch", "squeue", "scontrol")
+    programs = ("sbatch", "squeue", "scontrol", "scancel")
 
     # --- the hooks of the submit flow ----------------------------------------------------------------
     def directives(self, layout: CampaignLayout, array: JobArray) -> list[str]:
         options = array.options
-        return sbatch_directives(name=job_name(layout), array=array_spec(array.tasks, options.throttle),
+        return sbatch_directives(name=job_name(layout), array=array_spec(array.indices, options.throttle),
                                  ranks=options.ranks, workdir=layout.root, logs=layout.job_logs_dir,
                                  time_limit=options.time_limit, partition=options.partition,
                                  account=options.account, extra_args=options.extra_args)
 
-    def submit_command(self, script: Path, earlier: Sequence[Submission]) -> list[str]:
-        return ["sbatch", "--parsable", str(script)]
+    def array_words(self, array: JobArray) -> str:
+        return f"--array={array_spec(array.indices, array.options.throttle)}"
+
+    def submit_command(self, script: Path, after: Sequence[Submission]) -> list[str]:
+        dependency = [f"--dependency=afterany:{':'.join(s.job_id for s in after)}"] if after else []
+        return ["sbatch", "--parsable", *dependency, str(script)]
 
     def parse_job_id(self, stdout: str) -> str:
         return parse_sbatch_job_id(stdout)
 
-    def check(self, layout: CampaignLayout, arrays: Sequence[JobArray]) -> None:
-        """Refuse a task index at or above the cluster's ``MaxArraySize`` (sbatch would refuse the array)."""
-        limit = self.config().get("MaxArraySize", "")
-        max_index = max(max(array.tasks) for array in arrays)
-        if limit.isdigit() and max_index >= int(limit):
-            raise RunError(f"manifest row {max_index} is above this cluster's array task limit "
-                           f"(MaxArraySize = {limit}, so indices 0-{int(limit) - 1}); split the campaign into "
-                           f"specs of at most {limit} runs, or ask the administrators to raise MaxArraySize")
+    def limits(self, options: SubmitOptions) -> ArrayLimits:
+        """MaxArraySize and max_array_tasks from ``scontrol show config``; the user's MaxSubmitJobs from the
+        association where SLURM shows it, and the options' ``max_submit_jobs`` (the lower holds) and
+        ``chunk_size``. A dry run where the controller does not answer notes it and uses the options only."""
+        try:
+            config = self.config()
+        except CampaignError as exc:
+            if not options.dry_run:
+                raise
+            return ArrayLimits(chunk_size=options.chunk_size, max_submit_jobs=options.max_submit_jobs,
+                               notes=(f"the cluster's limits were not read ({exc}); split by the options only",))
+        size, per_array = config_number(config, "MaxArraySize"), max_array_tasks(config)
+        notes = []
+        if size is not None:
+            notes.append(f"MaxArraySize = {size}: task indices 0-{size - 1}" if size else "MaxArraySize = 0")
+        if per_array is not None:
+            notes.append(f"max_array_tasks = {per_array} tasks per array")
+        visible, where = self.submit_limit(config, options.account)
+        submit_jobs = min(v for v in (visible, options.max_submit_jobs) if v is not None) \
+            if visible is not None or options.max_submit_jobs is not None else None
+        if visible is not None:
+            notes.append(f"MaxSubmitJobs = {visible} ({where})")
+        elif options.max_submit_jobs is None:
+            notes.append(f"MaxSubmitJobs not visible: {where}; set --max-submit-jobs N if the site caps your "
+                         f"queued jobs")
+        if options.max_submit_jobs is not None:
+            notes.append(f"max_submit_jobs = {options.max_submit_jobs} (the options)")
+        if options.chunk_size is not None:
+            notes.append(f"chunk_size = {options.chunk_size} (the options)")
+        return ArrayLimits(max_array_size=size, max_array_tasks=per_array, max_submit_jobs=submit_jobs,
+                           chunk_size=options.chunk_size, notes=tuple(notes))
+
+    def submit_limit(self, config: dict[str, str], account: str | None) -> tuple[int | None, str]:
+        """The association's MaxSubmitJobs for this user (or None) and where it was looked for."""
+        if config.get("AccountingStorageType", "(null)") in ("(null)", "accounting_storage/none", ""):
+            return None, (f"this cluster keeps no accounting (AccountingStorageType = "
+                          f"{config.get('AccountingStorageType', '(null)')})")
+        if config.get("AccountingStorageEnforce", "none").lower() in ("none", "(null)", "0", ""):
+            return None, "association limits are not enforced here (AccountingStorageEnforce = none)"
+        done = shell.run(["scontrol", "-o", "show", "assoc_mgr", f"users={user_name()}", "flags=assoc"], timeout=60)
+        if done.returncode != 0:
+            return None, f"scontrol show assoc_mgr exited with {done.returncode} ({(done.stderr or '').strip()})"
+        limit = parse_assoc_limits(done.stdout, user_name(), account)
+        return limit, "scontrol show assoc_mgr" if limit is not None else "none in scontrol show assoc_mgr"
+
+    def check(self, layout: CampaignLayout, plan: SubmitPlan) -> None:
+        """Refuse an array sbatch would refuse: an index at or above ``MaxArraySize``, or more tasks than
+        ``max_array_tasks`` (arrays split by :meth:`arrays` never are; a scheduler that overrides it may be)."""
+        limits = plan.limits
+        for prepared in plan.arrays:
+            array = prepared.array
+            if limits.max_array_size is not None and max(array.indices) >= limits.max_array_size:
+                raise RunError(f"job array {prepared.position + 1} has task index {max(array.indices)}, above this "
+                               f"cluster's MaxArraySize = {limits.max_array_size} (indices "
+                               f"0-{limits.max_array_size - 1}); split its runs with an offset (campaign.chunks)")
+            if limits.max_array_tasks is not None and len(array.tasks) > limits.max_array_tasks:
+                raise RunError(f"job array {prepared.position + 1} has {len(array.tasks)} tasks, above this "
+                               f"cluster's max_array_tasks = {limits.max_array_tasks}")
 
     def config(self) -> dict[str, str]:
         """The controller's configuration (``scontrol show config``)."""
         return parse_config(shell.run(["scontrol", "show", "config"], timeout=60, check=True).stdout)
+
+    def live_jobs(self, job_ids: Iterable[str]) -> set[str]:
+        """Those of ``job_ids`` that squeue still lists as queued, running or ending."""
+        ids = sorted(set(job_ids), key=int)
+        if not ids:
+            return set()
+        done = shell.run(["squeue", "-h", "-r", "-o", "%F|%T", "-j", ",".join(ids)], timeout=60)
+        if done.returncode != 0:
+            if "Invalid job id" in (done.stderr or ""):
+                return set()  # none of them is known any more
+            raise RunError(f"squeue exited with {done.returncode}: {(done.stderr or '').strip()}; "
+                           f"is the SLURM controller reachable (scontrol ping)?")
+        return {line.split("|")[0].strip() for line in done.stdout.splitlines() if line.strip()} & set(ids)
+
+    def queued_jobs(self) -> int:
+        """The user's jobs in the queue (pending, running, ending), one per array task (``squeue -r``)."""
+        done = shell.run(["squeue", "-h", "-r", "-u", user_name(), "-o", "%i"], timeout=60, check=True)
+        return len([line for line in done.stdout.splitlines() if line.strip()])
+
+    def cancel_command(self, job_ids: Sequence[str]) -> list[str]:
+        return ["scancel", *job_ids]
 
     # --- views ----------------------------------------------------------------------------------
     def task_records(self, layout: CampaignLayout) -> dict[tuple[str, int], TaskRecord]:
@@ -310,20 +420,25 @@ class SlurmBackend(Scheduler):
     def views(self, layout: CampaignLayout) -> dict[str, SchedulerView]:
         """SLURM's view of each run in its latest recorded submission (a run SLURM has forgotten is left out)."""
         records = self.task_records(layout)
-        latest: dict[str, tuple[str, int]] = {}
+        latest: dict[str, tuple[Submission, int]] = {}
         for submission in read_submissions(layout):
             if submission.backend == self.name:
-                for index, run_id in submission.tasks.items():
-                    latest[run_id] = (submission.job_id, index)
+                for row, run_id in submission.tasks.items():
+                    latest[run_id] = (submission, submission.task_index(row))
         views = {}
-        for run_id, key in latest.items():
-            record = records.get(key)
+        for run_id, (submission, index) in latest.items():
+            record = records.get((submission.job_id, index))
+            job_id = f"{submission.job_id}_{index}"
             if record is not None:
-                views[run_id] = SchedulerView(run_id=run_id, state=record.state, job_id=f"{key[0]}_{key[1]}",
-                                              detail=record.detail())
+                views[run_id] = SchedulerView(run_id=run_id, state=record.state, job_id=job_id, detail=record.detail())
+            elif submission.cancelled_at:  # cancelled while pending: SLURM keeps no line of such a task
+                views[run_id] = SchedulerView(run_id=run_id, state="cancelled", job_id=job_id,
+                                              detail=f"SLURM {job_id} cancelled by campaign cancel at "
+                                                     f"{submission.cancelled_at}")
         return views
 
 
-__all__ = ["STATE_WORDS", "SlurmBackend", "TaskRecord", "array_spec", "expand_array_indices", "merge_records",
-           "parse_config", "parse_jobcomp", "parse_sbatch_job_id", "parse_scontrol_jobs", "parse_squeue",
-           "sbatch_directives", "state_word"]
+__all__ = ["STATE_WORDS", "SlurmBackend", "TaskRecord", "array_spec", "config_number", "expand_array_indices",
+           "max_array_tasks", "merge_records", "parse_assoc_limits", "parse_config", "parse_jobcomp",
+           "parse_sbatch_job_id", "parse_scontrol_jobs", "parse_squeue", "sbatch_directives", "state_word",
+           "user_name"]
