@@ -48,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
 
     # --- submit: campaign.backends.slurm --------------------------------------------------------
-    p = sub.add_parser("submit", help="submit the unfinished runs as scheduler job arrays (as many as the site needs)")
+    p = sub.add_parser("submit", help="submit the unfinished runs as job arrays (as many as the site's limits need)")
     p.add_argument("dir", type=Path)
     p.add_argument("--scheduler", default=None, help="backend (default: the profile's, else slurm)")
     p.add_argument("--partition", default=None)

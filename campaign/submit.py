@@ -130,7 +130,8 @@ class SubmitResult:
         queued = len(self.run_ids) - len(self.left)
         if len(self.submissions) == 1:
             return (f"submitted {queued} run(s) as {self.backend} array job {self.job_id} (script "
-                    f"{layout.root / self.submissions[0].script}){left}; watch them with: campaign status {layout.root}")
+                    f"{layout.root / self.submissions[0].script}){left}; watch them with: "
+                    f"campaign status {layout.root}")
         return (f"submitted {queued} run(s) as {len(self.submissions)} {self.backend} array jobs "
                 f"{', '.join(self.job_ids)} (scripts in {layout.jobs_dir}){left}; watch them with: "
                 f"campaign status {layout.root}; stop them all with: campaign cancel {layout.root}")

@@ -1,4 +1,4 @@
-"""Schedulers behind one template: the generic flow of ``campaign submit`` and ``cancel`` here, a few hooks per scheduler.
+"""Schedulers behind one template: the generic flow of ``campaign submit`` and ``cancel``, a few hooks per scheduler.
 
 A scheduler only decides *where and when* a run executes. What a run does, and how its state is
 recorded, is the same code everywhere: :func:`campaign.runner.run_one` (every job script runs
