@@ -16,7 +16,7 @@
       .campaign.lock       held while a runner claims runs
       runs/<run_id>/
         in.liggghts        the deck (run with the run folder as working directory)
-        plate.stl          lab frame only: the tray mesh
+        floor.stl, wall_lo.stl, wall_hi.stl   lab frame only: the tray's floor and end walls (planar meshes)
         run.json           every resolved parameter, derived scene numbers, provenance
         state.json         planned | running | done | failed, written atomically
         state.json.damaged a damaged state file, set aside when the state was rebuilt from the outputs
@@ -55,7 +55,8 @@ RESULTS = "results"
 VARIANTS = "variants"
 
 DECK = "in.liggghts"
-PLATE = "plate.stl"
+#: The lab frame's tray meshes: name in the deck -> file in the run folder (floor, then the end walls at -L/2, +L/2).
+TRAY_MESHES = {"floor": "floor.stl", "wall_lo": "wall_lo.stl", "wall_hi": "wall_hi.stl"}
 RUN_JSON = "run.json"
 STATE = "state.json"
 SCREEN = "screen.txt"
@@ -79,9 +80,9 @@ class RunPaths:
     def deck(self) -> Path:
         return self.root / DECK
 
-    @property
-    def plate(self) -> Path:
-        return self.root / PLATE
+    def tray_mesh(self, name: str) -> Path:
+        """The STL file of one of the lab frame's tray meshes (a name of :data:`TRAY_MESHES`)."""
+        return self.root / TRAY_MESHES[name]
 
     @property
     def run_json(self) -> Path:

@@ -119,7 +119,8 @@ PARAMETERS: tuple[Parameter, ...] = (
     _p("seed", "seed", 1.0, "", int, 0,
        "replicate number; sets the LIGGGHTS seeds (primes above 10000, all distinct)", low=0, high=100000),
     _p("frame", "frame", 1.0, "", str, "tray",
-       "'tray': still floor and the pseudo-force m a w^2 cos(wt); 'lab': a moving plate mesh",
+       "'tray': still floor and end walls, the pseudo-force m a w^2 cos(wt) on the grains; 'lab': the floor and "
+       "end walls as meshes moving together as a(cos wt - 1)",
        choices=("tray", "lab")),
     # --- cost model (changes no deck) ---
     _p("throughput_particle_steps_per_core_s", "throughput_particle_steps_per_core_s", 1.0,

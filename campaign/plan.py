@@ -18,7 +18,7 @@ from typing import Any, TextIO
 from campaign import __version__
 from campaign.atomic import write_if_changed, write_json
 from campaign.calibrate import measured_throughput
-from campaign.layout import DUMP_PATTERN, PLATE, CampaignLayout
+from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, to_si
@@ -30,6 +30,7 @@ from campaign.state import read_state
 CORE_COLUMNS = ("run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "n_particles",
                 "timestep_s", "n_steps", "est_core_seconds")
 FRAME_TEMPLATES = {"tray": "tray.liggghts.j2", "lab": "lab.liggghts.j2"}
+MESH_TEMPLATE = "tray_mesh.stl.j2"
 #: runs whose deck and run.json stay as they ran (a damaged one too: its outputs are kept until it is named)
 FINISHED_STATES = ("running", "done", "damaged")
 
@@ -43,7 +44,8 @@ class PlannedRun:
     si: dict[str, Any]
     scene: Scene
     deck: str
-    plate: str | None
+    #: the lab frame's tray meshes: name (campaign.layout.TRAY_MESHES) -> STL text; empty in the tray frame
+    meshes: dict[str, str]
     record: dict[str, Any]
 
 
@@ -84,21 +86,21 @@ def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: floa
     """Validate and render every run in memory (raises :class:`SpecError` before anything is written)."""
     runs: list[PlannedRun] = []
     grid_keys = list(spec.grid)
-    template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + ["plate.stl.j2"])
+    template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + [MESH_TEMPLATE])
     for params in spec.runs():
         scene = build_scene(params, throughput=throughput)
         run_id = make_run_id(params, grid_keys)
         si = to_si(params)
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
-                   "derived": scene.derived_record(), "plate_file": PLATE, "plate": scene.plate_m,
-                   "dump_pattern": DUMP_PATTERN}
+                   "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN}
         deck = render(FRAME_TEMPLATES[si["frame"]], context)
-        plate = render("plate.stl.j2", context) if si["frame"] == "lab" else None
+        meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
+                  for name in TRAY_MESHES} if si["frame"] == "lab" else {}
         record = {"run_id": run_id, "parameters": params, "si": si, "derived": scene.derived_record(),
                   "choices": scene.choices, "warnings": scene.warnings,
                   "provenance": {"spec_sha256": spec_sha, "package_version": __version__,
                                  "template_sha256": template_sha, "liggghts_version": ligg_version}}
-        runs.append(PlannedRun(run_id, params, si, scene, deck, plate, record))
+        runs.append(PlannedRun(run_id, params, si, scene, deck, meshes, record))
     return runs
 
 
@@ -161,8 +163,8 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
             continue
         record_text = json.dumps(run.record, indent=2, sort_keys=True, allow_nan=False) + "\n"
         changed = write_if_changed(paths.deck, run.deck)
-        if run.plate is not None:
-            changed |= write_if_changed(paths.plate, run.plate)
+        for name, text in run.meshes.items():
+            changed |= write_if_changed(paths.tray_mesh(name), text)
         changed |= write_if_changed(paths.run_json, record_text)
         paths.dumps.mkdir(parents=True, exist_ok=True)
         (summary.new if not existed else summary.updated if changed else summary.unchanged).append(run.run_id)

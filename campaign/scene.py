@@ -101,7 +101,7 @@ class Scene:
     insert_height_m: float
     layer_height_m: float
     domain_m: dict[str, float]
-    plate_m: dict[str, float]
+    tray_meshes_m: dict[str, dict[str, list[float]]]
     neighbor_skin_m: float
     seeds: list[int]
     est_core_seconds: float
@@ -236,25 +236,38 @@ def _grains(si: dict[str, Any], sizes: _Sizes, layer_h: float, notes: _Notes) ->
     return {"insert_mass_kg": insert_mass, "n_particles": n_particles, "insert_height_m": insert_h}
 
 
+def _tray_meshes(tray_m: float, slice_m: float, wall_height_m: float) -> dict[str, dict[str, list[float]]]:
+    """The lab frame's tray as three planar rectangles: the floor z = 0 for |x| <= L/2 and the end walls x = -+L/2
+    up to ``wall_height_m``; each ``corners`` (4 points, m) in order around its ``normal`` (towards the grains)."""
+    h, ly, top = tray_m / 2.0, slice_m, wall_height_m
+    return {"floor": {"normal": [0.0, 0.0, 1.0],
+                      "corners": [[-h, 0.0, 0.0], [h, 0.0, 0.0], [h, ly, 0.0], [-h, ly, 0.0]]},
+            "wall_lo": {"normal": [1.0, 0.0, 0.0],
+                        "corners": [[-h, 0.0, 0.0], [-h, ly, 0.0], [-h, ly, top], [-h, 0.0, top]]},
+            "wall_hi": {"normal": [-1.0, 0.0, 0.0],
+                        "corners": [[h, 0.0, 0.0], [h, 0.0, top], [h, ly, top], [h, ly, 0.0]]}}
+
+
 def _box(si: dict[str, Any], sizes: _Sizes, insert_h: float, notes: _Notes) -> dict[str, Any]:
-    """The simulation domain, the lab frame's plate, the neighbour skin, and the frame's choice."""
+    """The simulation domain, the lab frame's tray meshes, the neighbour skin, and the frame's choice."""
     a, d, d_max = si["amplitude_m"], si["grain_diameter_m"], sizes.largest_m
     tray, ly = si["tray_length_m"], si["slice_width_m"]
+    # the lab frame's tray spans [-L/2 - 2a, L/2] over a period: the margin keeps it inside the domain
     margin = 4.0 * a + 2.0 * d_max
     half = tray / 2.0 + margin
     domain = {"xlo": -half, "xhi": half, "ylo": 0.0, "yhi": ly, "zlo": 0.0, "zhi": insert_h + 20.0 * d_max}
-    plate_half = tray / 2.0 + 2.0 * a + d_max
-    plate = {"xlo": -plate_half - a, "xhi": plate_half - a, "ylo": 0.0, "yhi": ly, "z": 0.0}
     notes.choices["domain"] = (f"x within +-{half * 1e3:.4g} mm (tray ends at +-{tray / 2 * 1e3:.4g} mm), y periodic "
                                f"over {ly / d:.3g} d, z shrink-wrapped above {domain['zhi'] * 1e3:.3g} mm so no grain "
                                f"is lost")
     notes.choices["frame"] = (
         "tray frame: a still floor and the pseudo-force m a w^2 cos(w t) along x, tray at rest at t=0"
         if si["frame"] == "tray" else
-        "lab frame: a plate mesh moving as a(cos(w t) - 1) along x (viblin, phase pi/2), at rest at t=0")
+        "lab frame: the floor and both end walls (three planar meshes, walls as high as the pour) move together as "
+        "a(cos(w t) - 1) along x from the release (move/mesh viblin; phase -w dt/2 makes its Euler sum the "
+        "midpoint rule of that motion), at rest and in place at t=0")
     skin = 0.5 * d
     notes.choices["neighbor_skin"] = f"{skin:.3g} m = d/2"
-    return {"domain_m": domain, "plate_m": plate, "neighbor_skin_m": skin}
+    return {"domain_m": domain, "tray_meshes_m": _tray_meshes(tray, ly, insert_h), "neighbor_skin_m": skin}
 
 
 def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> Scene:

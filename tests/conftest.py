@@ -2,7 +2,8 @@
 
 ``smoke_campaign`` plans a short smoke campaign with the real planner; ``finished_campaign`` is one
 such campaign run once per session (2 jobs, one deck with an unknown command, one with a timestep
-20x too large), shared by the runner, status and calibration tests that only read it.
+20x too large), shared by the runner, status and calibration tests that only read it. ``frames_campaign`` is
+three seeds of one smoke point in each frame, run once per session for the frame and basal-force tests.
 """
 from __future__ import annotations
 
@@ -78,3 +79,22 @@ def finished_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Campaig
     scale_timestep(layout, roles["exploding"], 20.0)
     code = main(["run", str(layout.root), "--jobs", "2"])
     return layout, code, roles
+
+
+#: the smoke scene of the frame comparison (notes: issue11-findings.md section 2): 7 periods, tails that never reach
+#: the end walls, 4 frames per period (every 4th stroboscopic), three seeds per frame
+FRAMES_SCENE = {"preset": "smoke", "shake_s": 0.25, "tray_length_mm": 40.0, "frames_per_period": 4}
+FRAMES_GRID = {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [10], "seed": [0, 1, 2],
+               "frame": ["tray", "lab"]}
+
+
+@pytest.fixture(scope="session")
+def frames_campaign(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
+    """The smoke point a = 0.39 mm, f = 28 Hz in both frames, seeds 0-2, through ``campaign run --jobs 2`` (~1 min
+    of CPU: six runs of 372 grains and 113k steps)."""
+    folder = tmp_path_factory.mktemp("frames")
+    spec = write_spec(folder, FRAMES_GRID, **FRAMES_SCENE)
+    assert main(["plan", str(spec), "--out", str(folder / "camp")]) == 0
+    layout = CampaignLayout(folder / "camp")
+    assert main(["run", str(layout.root), "--jobs", "2"]) == 0
+    return layout

@@ -34,7 +34,7 @@ def test_wheel_ships_every_template(installed, tmp_path):
     assert done.returncode == 0, done.stderr
     root, names = done.stdout.splitlines()
     assert root.startswith(str(installed)), "templates come from the installed copy, not the source tree"
-    assert {"base.liggghts.j2", "tray.liggghts.j2", "lab.liggghts.j2", "plate.stl.j2"} <= set(eval(names))
+    assert {"base.liggghts.j2", "tray.liggghts.j2", "lab.liggghts.j2", "tray_mesh.stl.j2"} <= set(eval(names))
 
 
 def test_installed_copy_plans_a_campaign(installed, tmp_path):
@@ -45,7 +45,8 @@ def test_installed_copy_plans_a_campaign(installed, tmp_path):
     assert done.returncode == 0, done.stderr
     decks = list((tmp_path / "c" / "runs").glob("*/in.liggghts"))
     assert len(decks) == 1 and "viblin" in decks[0].read_text()
-    assert len(list((tmp_path / "c" / "runs").glob("*/plate.stl"))) == 1
+    for name in ("floor", "wall_lo", "wall_hi"):
+        assert len(list((tmp_path / "c" / "runs").glob(f"*/{name}.stl"))) == 1
 
 
 def test_wheel_ships_every_package_of_the_source_tree(installed, tmp_path):

@@ -66,9 +66,9 @@ def golden_runs():
 @pytest.mark.parametrize("frame", ["tray", "lab"])
 def test_rendered_decks_match_golden_copies(frame):
     run = golden_runs()[frame]
-    files = {f"{frame}.liggghts": run.deck}
-    if run.plate is not None:
-        files["plate.stl"] = run.plate
+    files = {f"{frame}.liggghts": run.deck} | {f"{name}.stl": text for name, text in run.meshes.items()}
+    assert set(files) == ({f"{frame}.liggghts"} | ({"floor.stl", "wall_lo.stl", "wall_hi.stl"} if frame == "lab"
+                                                   else set()))
     for name, text in files.items():
         path = GOLDEN / name
         if os.environ.get("CAMPAIGN_REGEN_GOLDEN"):
@@ -77,13 +77,42 @@ def test_rendered_decks_match_golden_copies(frame):
         assert path.read_text() == text, f"{name} differs from its golden copy (see this module's docstring)"
 
 
-def test_frames_differ_only_in_floor_and_vibration_blocks():
+def test_frames_differ_only_in_the_tray_and_its_motion():
     runs = golden_runs()
     tray, lab = runs["tray"].deck, runs["lab"].deck
     assert "fix shake all gravity v_ax vector 1.0 0.0 0.0" in tray and "move/mesh" not in tray
-    assert "viblin axis 1.0 0.0 0.0 order 1 amplitude 0.00039 phase 1.57079632679" in lab
-    assert "mesh/surface/planar file plate.stl" in lab and "primitive type 2 zplane" not in lab
+    assert "primitive type 2 zplane 0.0" in tray and "fix tray_lo" in tray and "fix tray_hi" in tray
+    # the lab frame: floor and end walls are three planar meshes in one wall/gran fix, each with the same motion
+    assert "primitive type 2 zplane" not in lab and "tray_lo" not in lab and "tray_hi" not in lab
+    for name in ("floor", "wall_lo", "wall_hi"):
+        assert f"fix {name}_mesh all mesh/surface/planar file {name}.stl type 2" in lab
+    assert "mesh n_meshes 3 meshes floor_mesh wall_lo_mesh wall_hi_mesh" in lab
+    moves = [line for line in lab.splitlines() if line.startswith("fix") and "move/mesh" in line]
+    motions = {line.split(" viblin ")[1] for line in moves}
+    derived = runs["lab"].record["derived"]
+    phase = -derived["omega_rad_s"] * derived["timestep_s"] / 2
+    assert len(moves) == 3 and motions == {f"axis 1.0 0.0 0.0 order 1 amplitude 0.00039 phase {phase:.12g} "
+                                           f"period {derived['period_s']:.12g}"}
+    # the box walls and everything else are the same in both frames
+    differing = [line for line in set(tray.splitlines()) ^ set(lab.splitlines())
+                 if line and not line.startswith(("#", "fix floor", "fix tray_", "fix vib_", "fix wall_", "variable",
+                                                   "fix shake"))]
+    assert differing == [], differing
     assert "shell" not in tray and "shell" not in lab
+
+
+def test_lab_frame_meshes_span_the_tray_and_its_end_walls():
+    run = golden_runs()["lab"]
+    si, derived = run.si, run.record["derived"]
+    half, ly = si["tray_length_m"] / 2, si["slice_width_m"]
+    vertices = {name: [[float(v) for v in line.split()[1:]] for line in text.splitlines()
+                       if line.strip().startswith("vertex")] for name, text in run.meshes.items()}
+    floor, low, high = (sorted(map(tuple, vertices[n])) for n in ("floor", "wall_lo", "wall_hi"))
+    assert {v[0] for v in floor} == {-half, half} and {v[1] for v in floor} == {0.0, ly} and {v[2] for v in floor} == {0.0}
+    assert {v[0] for v in low} == {-half} and {v[0] for v in high} == {half}
+    assert {v[2] for v in low} == {v[2] for v in high} == {0.0, float(f"{derived['insert_height_m']:.12g}")}
+    # the tray moves over [-L/2 - 2a, L/2]: inside the simulation box
+    assert derived["domain_m"]["xlo"] < -half - 2 * si["amplitude_m"] and derived["domain_m"]["xhi"] > half
 
 
 def test_one_environment_renders_decks_and_job_scripts_and_refuses_a_name_in_both(tmp_path, monkeypatch):
