@@ -12,7 +12,7 @@ PYTEST_ARGS ?=
 
 # program -> Debian package that provides it
 DEBS := liggghts:liggghts mpirun:openmpi-bin stdbuf:coreutils slurmctld:slurmctld slurmd:slurmd \
-        sbatch:slurm-client munged:munge
+        sbatch:slurm-client munged:munge chromium:chromium
 DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt.gz:liggghts-doc /usr/lib/x86_64-linux-gnu/libpmix.so:libpmix-dev
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -56,8 +56,8 @@ demo: deps
 	$(BIN)/postprocess $(DEMO_DIR)
 	@echo
 	@echo "demo campaign: $(abspath $(DEMO_DIR))"
-	@echo "report: $(abspath $(DEMO_DIR))/results/runs.csv (mu_eff per run, with error bar and flag;"
-	@echo "        per-run W(t), H(t) and local mu(H) in $(abspath $(DEMO_DIR))/results/<run_id>/)"
+	@echo "results: $(abspath $(DEMO_DIR))/results/ (runs.csv, friction_law.json, figures/, a .pvd series per run)"
+	@echo "report: $(abspath $(DEMO_DIR))/results/report.html"
 
 bench: deps
 	$(BIN)/python bench/theory.py

@@ -25,8 +25,13 @@
         dumps/dump.<step>.txt   text dumps of the shaking phase
       results/
         runs.csv           one row per processed run (every done run, those no longer planned marked)
+        friction_law.json  the friction law across runs (Eq. (9), mu_P(I), zeta, Eq. (10))
+        law_windows.csv    the independent windows that law was fitted to
+        report.html        the campaign report (figures/ beside it)
+        figures/           the paper's figures from this campaign, PNG and SVG
         <run_id>/          per-run results of postprocess (ResultPaths):
-          spreading.csv, local_friction.csv, profiles.csv, summary.json
+          spreading.csv, local_friction.csv, profiles.csv, summary.json,
+          profiles.parquet, snapshots/<when>.png, paraview/<run_id>.pvd and paraview/frame_<step>.vtu
         variants/<options>/   the same for postprocess options other than the defaults (every4_bin3d):
                            written beside, so that no option ever replaces the default results
 """
@@ -159,6 +164,24 @@ class ResultPaths:
         """h(x, t) as ``t_s, x_m, h_m`` (what ``postprocess profiles`` reads)."""
         return self.root / "profiles.csv"
 
+    @property
+    def profiles_parquet(self) -> Path:
+        """h(x, t) as Parquet (columns ``t_s, x_m, h_m``)."""
+        return self.root / "profiles.parquet"
+
+    @property
+    def snapshots(self) -> Path:
+        """3D pictures of the run (``start.png``, ``middle.png``, ``end.png``)."""
+        return self.root / "snapshots"
+
+    @property
+    def paraview(self) -> Path:
+        """The run's frames as ``.vtu`` and the ``.pvd`` collection that lists them with their times."""
+        return self.root / "paraview"
+
+    def pvd(self, run_id: str) -> Path:
+        return self.paraview / f"{run_id}.pvd"
+
 
 @dataclass(frozen=True)
 class CampaignLayout:
@@ -255,6 +278,27 @@ class CampaignLayout:
 
     def results_table_for(self, variant: str | None = None) -> Path:
         return self.results_folder(variant) / "runs.csv"
+
+    @property
+    def points_table(self) -> Path:
+        """Replicates combined per point (every run parameter but the seed)."""
+        return self.results_dir / "points.csv"
+
+    @property
+    def friction_law(self) -> Path:
+        return self.results_dir / "friction_law.json"
+
+    @property
+    def law_windows(self) -> Path:
+        return self.results_dir / "law_windows.csv"
+
+    @property
+    def figures_dir(self) -> Path:
+        return self.results_dir / "figures"
+
+    @property
+    def report(self) -> Path:
+        return self.results_dir / "report.html"
 
     def require(self) -> "CampaignLayout":
         """Raise :class:`LayoutError` unless this folder holds a planned campaign."""

@@ -136,14 +136,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     "smoke": {"box_width_mm": 8.0, "tray_length_mm": 30.0, "slice_width_d": 3.0, "size_bins": 3,
               "settle_s": 0.09, "shake_s": 0.15},
     "demo": {"box_width_mm": 16.0, "tray_length_mm": 60.0, "slice_width_d": 3.0, "size_bins": 4,
-             "settle_s": 0.1, "shake_s": 0.6, "frames_per_period": 4},
+             "settle_s": 0.12, "shake_s": 0.6, "frames_per_period": 4},
     "production": {},
 }
 
 #: The grid `campaign init` writes for each preset (a small campaign of that scale).
 PRESET_GRIDS: dict[str, dict[str, list[Any]]] = {
     "smoke": {"amplitude_mm": [0.39], "frequency_hz": [28.0], "section_mm2": [10.0]},
-    "demo": {"amplitude_mm": [0.3, 0.39, 0.5], "frequency_hz": [28.0], "section_mm2": [24.0]},
+    "demo": {"amplitude_mm": [0.3, 0.5], "frequency_hz": [28.0], "section_mm2": [16.0, 32.0]},
     "production": {"amplitude_mm": [0.3, 0.39, 0.5, 0.7], "frequency_hz": [24.0, 28.0],
                    "section_mm2": [90.0]},
 }

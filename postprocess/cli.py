@@ -1,6 +1,6 @@
 """The ``postprocess`` command line: parses arguments and calls :mod:`postprocess.pipeline`, nothing more.
 
-    postprocess campaign DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1]
+    postprocess campaign DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1] [--no-3d]
     postprocess profiles FILE.csv --amplitude-mm A --frequency-hz F --out OUT [--grain-diameter-um 300]
     postprocess DIR ...            (the same as ``postprocess campaign DIR ...``: campaign is the default)
 
@@ -19,6 +19,7 @@ from campaign.exits import exit_with
 from campaign.layout import CampaignLayout
 from physics.grains import BIN_WIDTH_DIAMETERS
 from postprocess.pipeline import process_campaign, process_profiles
+from postprocess.report import build_results
 
 #: The subcommand an argument list that names none runs (``postprocess DIR``).
 DEFAULT_COMMAND = "campaign"
@@ -68,6 +69,9 @@ def _parser() -> _Parser:
     p.add_argument("--bin-width-d", type=float, default=BIN_WIDTH_DIAMETERS,
                    help=f"bin width of h(x) in grain diameters (default {BIN_WIDTH_DIAMETERS:g})")
     p.add_argument("--every", type=int, default=1, help="read every N-th frame only (default 1)")
+    p.add_argument("--no-3d", dest="snapshots", action="store_false",
+                   help="skip the 3D snapshots of each run (the slow part of the report; the ParaView series "
+                        "and everything else are still written)")
     p.set_defaults(run=_run_campaign)
 
     p = sub.add_parser("profiles", help="measured profiles: a CSV with columns t_s, x_m, h_m",
@@ -124,6 +128,11 @@ def _run_campaign(args: argparse.Namespace) -> int:
         beside = (f"; options other than the defaults write beside, so {CampaignLayout(args.dir).results_table} "
                   f"is left as it was" if result.variant else "")
         print(f"wrote {result.table_path} ({len(result.processed)} read, {len(result.reused)} unchanged){beside}")
+        if result.variant:
+            print(f"no report for non-default options: the report shows {CampaignLayout(args.dir).results_table}")
+        else:
+            report = build_results(args.dir, snapshots=args.snapshots, progress=_Progress(), force=args.force)
+            print(f"report: {report.resolve()}")
     return 0
 
 

@@ -1,44 +1,111 @@
-"""Figures of the theory. Matplotlib through the Agg canvas only (no pyplot, no global backend)."""
+"""Figures: matplotlib through the Agg canvas only (no pyplot, no global backend), PNG and SVG.
+
+Every figure is a function that takes numbers already computed (by :mod:`physics` or
+:mod:`postprocess`) and a path stem, puts a unit on every axis (``(–)`` for a dimensionless one) and
+writes ``stem.png`` and ``stem.svg``; the SVG keeps its text as text, and each axis label carries an
+id (``xlabel-0``, ``ylabel-0``, ... per axes) so that a test can read it. The paper's published laws
+are dashed. Here: the tribometer function beta (Fig. 3a); the spreading figures (Fig. 2) are in
+:mod:`postprocess.spreadfigures`, the friction-law figures (Fig. 3b-d) in :mod:`postprocess.lawfigures`.
+"""
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from physics.slider import measure_beta
 from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta
 
-__all__ = ["plot_beta"]
+__all__ = ["RunOnBeta", "new_figure", "label_axes", "save_figure", "plot_beta", "condition_colour"]
+
+#: Line style of the paper's published laws.
+PAPER_STYLE = {"ls": "--", "lw": 1.2}
 
 
-def plot_beta(path: Path | str, slider_points: int = 14, gamma_over_mu_max: float = 6.0) -> Path:
-    """The tribometer function beta(Gamma/mu) of the paper's Fig. 3a, with the slider's numeric points.
+def new_figure(width_in: float = 5.0, height_in: float = 3.6, rows: int = 1, height_ratios: Sequence[float] | None
+               = None) -> tuple[Figure, list[Axes]]:
+    """A figure on its own Agg canvas, with ``rows`` axes stacked (sharing x)."""
+    fig = Figure(figsize=(width_in, height_in), dpi=150)
+    FigureCanvasAgg(fig)
+    if rows == 1:
+        return fig, [fig.add_subplot()]
+    axes = fig.subplots(rows, 1, sharex=True, gridspec_kw={"height_ratios": list(height_ratios or [1] * rows)})
+    return fig, list(axes)
+
+
+def label_axes(fig: Figure, ax: Axes, xlabel: str, ylabel: str) -> None:
+    """Set both labels (each must end with its unit in parentheses) and their SVG ids."""
+    for label in (xlabel, ylabel):
+        if not (label.endswith(")") and "(" in label):
+            raise ValueError(f"axis label {label!r} has no unit in parentheses")
+    index = fig.axes.index(ax)
+    ax.set_xlabel(xlabel, gid=f"xlabel-{index}")
+    ax.set_ylabel(ylabel, gid=f"ylabel-{index}")
+
+
+def save_figure(fig: Figure, stem: Path | str) -> list[Path]:
+    """Write ``stem.png`` and ``stem.svg`` (text kept as text); return both paths."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
+    fig.savefig(png, format="png")
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "campaign"}):
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+    return [png, svg]
+
+
+def condition_colour(index: int) -> str:
+    """The colour of the ``index``-th driving condition, the same in every figure."""
+    return f"C{index % 10}"
+
+
+@dataclass(frozen=True)
+class RunOnBeta:
+    """A run placed on beta: its label, Gamma/mu_eff and that ratio's error (dimensionless)."""
+
+    label: str
+    gamma_over_mu: float
+    gamma_over_mu_stderr: float
+    colour: str = "k"
+
+
+def plot_beta(path: Path | str, slider_points: int = 14, gamma_over_mu_max: float = 6.0,
+              runs: Sequence[RunOnBeta] = ()) -> Path:
+    """The tribometer function beta(Gamma/mu) of the paper's Fig. 3a, with the slider's points and the runs.
 
     Draws the stop/start regime (Eq. (4)) up to ``sqrt(1 + pi^2/4)``, the continuous-sliding regime
     (Eq. (3)) above, the continuous formula's invalid extension below the boundary (dashed), the
-    threshold asymptote ``(9/pi)(1 - mu/Gamma)``, and ``beta`` measured on the event-accurate slider
-    (:func:`physics.slider.measure_beta`).
+    threshold asymptote ``(9/pi)(1 - mu/Gamma)``, ``beta`` measured on the event-accurate slider
+    (:func:`physics.slider.measure_beta`), and each run at its ``Gamma/mu_eff`` (on the curve by
+    construction: mu_eff is found by inverting Eq. (8); the error bar is mu_eff's).
 
     Parameters
     ----------
     path : path-like
-        Where to write the PNG.
+        Where to write the PNG (an SVG is written beside it).
     slider_points : int
         Number of slider measurements, spread over ``(1, gamma_over_mu_max]``.
     gamma_over_mu_max : float
-        Right end of the ``Gamma/mu`` axis (dimensionless).
+        Right end of the ``Gamma/mu`` axis (dimensionless); widened to hold every run.
+    runs : sequence of RunOnBeta
+        Runs to place on the curve.
 
     Returns
     -------
     Path
-        ``path``.
+        ``path`` (the PNG).
     """
     q_b = GAMMA_OVER_MU_REGIME_BOUNDARY
-    fig = Figure(figsize=(5.0, 3.6), dpi=150)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    finite = [r.gamma_over_mu for r in runs if np.isfinite(r.gamma_over_mu)]
+    gamma_over_mu_max = max([gamma_over_mu_max, *(1.15 * q for q in finite)])
+    fig, (ax,) = new_figure()
     q_low = np.linspace(0.5, q_b, 400)
     q_high = np.linspace(q_b, gamma_over_mu_max, 400)
     ax.plot(q_low, beta(q_low), color="C0", label="stop/start, Eq. (4)")
@@ -47,20 +114,21 @@ def plot_beta(path: Path | str, slider_points: int = 14, gamma_over_mu_max: floa
     ax.plot(q_invalid, 0.5 * np.pi * np.sqrt(1 - (0.5 * np.pi / q_invalid) ** 2), color="C1", ls="--", lw=0.8,
             label="Eq. (3) below its range")
     q_near = np.linspace(1.0, 1.35, 50)
-    ax.plot(q_near, 9 / np.pi * (1 - 1 / q_near), color="0.4", ls=":", lw=1.0, label=r"$(9/\pi)(1-\mu/\Gamma)$")
-    q_slider = np.concatenate([np.geomspace(1.02, q_b - 0.02, slider_points // 2),
-                               np.geomspace(q_b + 0.05, gamma_over_mu_max, slider_points - slider_points // 2)])
-    ax.plot(q_slider, [measure_beta(float(q)) for q in q_slider], "ko", ms=3.5, mfc="none",
-            label="slider (event-accurate)")
+    ax.plot(q_near, 9 / np.pi * (1 - 1 / q_near), color="0.4", ls=":", lw=1.0, label="(9/π)(1 − μ/Γ)")
+    if slider_points:
+        q_slider = np.concatenate([np.geomspace(1.02, q_b - 0.02, slider_points // 2),
+                                   np.geomspace(q_b + 0.05, gamma_over_mu_max, slider_points - slider_points // 2)])
+        ax.plot(q_slider, [measure_beta(float(q)) for q in q_slider], "ko", ms=3.5, mfc="none",
+                label="slider (event-accurate)")
+    for run in runs:
+        if np.isfinite(run.gamma_over_mu):
+            ax.errorbar([run.gamma_over_mu], [float(beta(run.gamma_over_mu))],
+                        xerr=[run.gamma_over_mu_stderr if np.isfinite(run.gamma_over_mu_stderr) else 0.0],
+                        fmt="s", ms=4.5, color=run.colour, label=run.label)
     ax.axvline(q_b, color="0.7", lw=0.8)
-    ax.text(q_b, 0.05, r" $\sqrt{1+\pi^2/4}$", color="0.4", fontsize=8)
+    ax.text(q_b, 0.05, " √(1+π²/4)", color="0.4", fontsize=8)
     ax.set_xlim(0.5, gamma_over_mu_max)
     ax.set_ylim(0.0, 1.65)
-    ax.set_xlabel(r"$\Gamma/\mu$")
-    ax.set_ylabel(r"$\beta(\Gamma/\mu)$")
-    ax.legend(fontsize=7, loc="lower right", frameon=False)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png")
-    return path
+    label_axes(fig, ax, "Γ/μ (–)", "β(Γ/μ) (–)")
+    ax.legend(fontsize=6, loc="lower right", frameon=False, ncol=2 if len(runs) > 4 else 1)
+    return save_figure(fig, Path(path).with_suffix(""))[0]

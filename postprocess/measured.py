@@ -6,9 +6,11 @@ noise allowed). Per profile: the section ``S = sum h dx``, the paper's polynomia
 The width used in the W^3 law is the polynomial's: a laser profile carries noise far from the
 droplet, which the second moment would weigh with ``x^2``.
 
-Then the spreading law (:mod:`postprocess.spreading`) and a fit of the local ``mu(H)`` to the
-paper's Eq. (9), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))``
-(:func:`physics.frictionlaws.fit_height_law`).
+Then the spreading law (:mod:`postprocess.spreading`) and two fits of the local ``mu(H)`` to the
+paper's Eq. (9), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))``: ``height_law`` with the paper's
+``mu_0`` and ``N`` held (:func:`physics.frictionlaws.fit_height_law`), and ``law``, the campaign
+fit of :mod:`postprocess.lawfit` on independent windows of this one series, which frees ``mu_0`` and
+``N`` only where the profiles pin them and says why not otherwise.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ import pandas as pd
 from campaign.errors import ReadError
 from physics.frictionlaws import HeightLawFit, fit_height_law
 from physics.measures import ParabolaFit, fit_parabola, profile_moments, shape_deviation
+from postprocess.lawfit import HeightLaw, RunWindows, fit_height_law_across, independent_windows
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 COLUMNS = ("t_s", "x_m", "h_m")
@@ -113,7 +116,7 @@ class MeasuredResult:
     series: ProfileSeries
     spreading: SpreadingResult
     height_law: HeightLawFit
-    height_law_free: HeightLawFit
+    law: HeightLaw
     section_m2: float
 
 
@@ -134,6 +137,18 @@ def analyse_measured(table: pd.DataFrame, amplitude_m: float, frequency_hz: floa
     section = float(np.nanmedian(series.section_m2))
     result = analyse_spreading(series.t_s, series.width_fit_m, series.height_m, series.shape_deviation, section,
                                amplitude_m, frequency_hz, section_series_m2=series.section_m2)
-    law = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m)
-    free = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m, mu_0=None, n_grains=None)
-    return MeasuredResult(series, result, law, free, section)
+    held = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m)
+    fitted = series.t_s >= result.transient_end_s if math.isfinite(result.transient_end_s) else series.t_s < 0
+    windows = independent_windows(series.t_s[fitted], series.width_fit_m[fitted], series.height_m[fitted], section,
+                                  amplitude_m, frequency_hz)
+    law = fit_height_law_across([RunWindows("profiles", "profiles", grain_diameter_m, windows)])
+    return MeasuredResult(series, result, held, law, section)
+
+
+def law_summary(law: HeightLaw) -> dict:
+    """The Eq. (9) fit of one measured series, for its summary.json: what is pinned, and why the rest is not."""
+    return {"level": law.level, "mu_0": law.mu_0.as_dict(), "n_grains": law.n_grains.as_dict(),
+            "mu_inf": {k: v.as_dict() for k, v in law.mu_inf.items()},
+            "trend": {"d_mu_d_height_d": law.trend.as_dict(), "verdict": law.trend_verdict},
+            "attempts": [{"level": a.level, "accepted": a.accepted, "reason": a.reason} for a in law.attempts],
+            "height_span_d": list(law.height_span_d)}

@@ -53,13 +53,14 @@ from postprocess.dumps import TruncatedFrameWarning, iter_frames
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 2
+ANALYSIS_VERSION = 3
 GRAIN_TYPE = 1
 DUMP_COLUMNS = ["type", "x", "z", "radius"]
 RUN_COLUMNS = ["run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "w3_slope_m3_s",
                "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason", "packing_fraction",
                "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s", "residual_centre",
-               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2", "in_grid"]
+               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2", "in_grid",
+               "height_start_m", "height_end_m"]
 SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step",
                      "section_fit_m2",
                      "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
@@ -241,7 +242,9 @@ def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: Spreadin
             "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
             "section_drift": result.section_drift,
             "section_fit_ratio": _median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
-            "planned_section_m2": float(si.get("section_m2", math.nan))}
+            "planned_section_m2": float(si.get("section_m2", math.nan)),
+            "height_start_m": float(fitted["height_m"].iloc[0]) if len(fitted) else math.nan,
+            "height_end_m": float(fitted["height_m"].iloc[-1]) if len(fitted) else math.nan}
 
 
 def _jsonable(value: Any) -> Any:
@@ -427,7 +430,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
 def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,
                      grain_diameter_m: float = 300e-6) -> dict[str, Any]:
     """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
-    from postprocess.measured import analyse_measured, read_profiles_csv
+    from postprocess.measured import analyse_measured, law_summary, read_profiles_csv
 
     check_profile_options(amplitude_m, frequency_hz, grain_diameter_m)
     table = read_profiles_csv(csv_path)
@@ -456,7 +459,7 @@ def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, ou
                "transient_end_s": result.transient_end_s, "section_drift": result.section_drift,
                "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
                "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
-               "height_law": measured.height_law.as_dict(), "height_law_free": measured.height_law_free.as_dict(),
+               "height_law": measured.height_law.as_dict(), "law": law_summary(measured.law),
                "analysis_version": ANALYSIS_VERSION}
     summary = _jsonable(summary)
     atomic.write_json(ResultPaths(out).summary, summary)

@@ -7,5 +7,6 @@ command line (checked by the import contracts in pyproject.toml). ``campaign/cli
 
 Coming here: the fidelity ladder behind ``campaign ladder`` (issue 14: one driving point over rungs
 of one knob each, DEM runs planned with campaign, analysed with postprocess, beside the continuum
-model) and the campaign report across runs (issue 13).
+model). The campaign report across runs analyses runs that exist, so it lives in postprocess
+(``postprocess/report.py``).
 """

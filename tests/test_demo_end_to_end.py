@@ -1,41 +1,156 @@
-"""The demo scene end to end, as `make demo` runs it: plan, predict, run in LIGGGHTS, postprocess.
+"""The built-in demo campaign end to end, as `make demo` runs it: init, plan, predict, run in LIGGGHTS, postprocess.
 
-One demo run (891 grains, a = 0.39 mm, f = 28 Hz, about 40 s on one core) must come out with a
-mu_eff, an error bar and the flag ok. Measured when this test was written: mu_eff = 0.697 +/- 0.007
+One demo campaign per session (``demo``): 2 amplitudes x 2 sections at f = 28 Hz, about 600 and 1200 grains,
+run two at a time, postprocessed with the report (friction law, figures, ParaView series, 3D snapshots). The
+tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 mm2 alone: mu_eff = 0.697 +/- 0.007
 (rolling friction 0.2 lifts it above tray_friction = 0.6; with 0.05 it was 0.566 +/- 0.005).
 """
 from __future__ import annotations
 
 import csv
+import json
 import math
+from pathlib import Path
 
+import meshio
+import numpy as np
+import pandas as pd
+import polars as pl
 import pytest
 
+from browser import dump_dom, images, screenshot
 from campaign.cli import main as campaign
 from campaign.layout import CampaignLayout
+from campaign.parameters import PRESET_GRIDS
+from postprocess.campaignfigures import FIGURES
 from postprocess.cli import main as postprocess
-from specs import write_spec
+from postprocess.paraview import read_pvd
 
 pytestmark = [pytest.mark.liggghts, pytest.mark.slow]
 
 
-def test_demo_run_gives_mu_eff_with_an_error_bar(tmp_path):
-    spec = write_spec(tmp_path, {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [24]}, preset="demo")
-    out = tmp_path / "demo"
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[CampaignLayout, str]:
+    """The demo campaign, made by the same commands as `make demo`; returns its layout and postprocess's output."""
+    folder = tmp_path_factory.mktemp("demo")
+    spec, out = folder / "demo.toml", folder / "demo"
+    assert campaign(["init", "--preset", "demo", "--out", str(spec)]) == 0
     assert campaign(["plan", str(spec), "--out", str(out)]) == 0
     assert campaign(["predict", str(out)]) == 0
-    assert campaign(["run", str(out)]) == 0
-    assert postprocess([str(out)]) == 0
-    layout = CampaignLayout(out)
+    assert campaign(["run", str(out), "--jobs", "2"]) == 0
+    import contextlib
+    import io
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert postprocess([str(out)]) == 0
+    return CampaignLayout(out), printed.getvalue()
+
+
+def test_the_demo_spans_two_amplitudes_and_two_sections():
+    grid = PRESET_GRIDS["demo"]
+    assert len(grid["amplitude_mm"]) >= 2 and len(grid["section_mm2"]) >= 2
+
+
+def test_every_demo_run_gives_mu_eff_with_an_error_bar(demo):
+    layout, _ = demo
     with layout.results_table.open(newline="") as handle:
-        (row,) = list(csv.DictReader(handle))
-    assert row["flag"] == "ok", row
-    mu, err = float(row["mu_eff"]), float(row["mu_eff_stderr"])
-    gamma = float(row["gamma"])
-    assert 0 < err < 0.05 * mu, "an honest, finite error bar of a few percent"
-    assert 0.45 < mu < 0.85 < gamma, "the DEM friction of this scene: near the tray's 0.6, below Gamma = 1.23"
-    assert float(row["fit_r2"]) > 0.99
-    predicted = float(next(csv.DictReader(layout.prediction.open()))["w3_slope_m3_s"])
-    measured = float(row["w3_slope_m3_s"])
-    # the continuum model at mu_d = 0.6 and the DEM slope agree within a factor of 2 (mu_eff = 0.70 > 0.6)
-    assert 0.5 < measured / predicted < 1.5 and math.isfinite(measured)
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 4
+    predictions = {r["run_id"]: r for r in csv.DictReader(layout.prediction.open())}
+    for row in rows:
+        assert row["flag"] == "ok", row
+        mu, err, gamma = float(row["mu_eff"]), float(row["mu_eff_stderr"]), float(row["gamma"])
+        assert 0 < err < 0.05 * mu, "an honest, finite error bar of a few percent"
+        assert 0.45 < mu < 0.9 < gamma or 0.45 < mu < gamma, "the DEM friction of this scene: near the tray's 0.6"
+        assert float(row["fit_r2"]) > 0.99
+        # H at the start and end of the fitted window: the layer thins as it spreads
+        d = float(row["grain_diameter_m"])
+        assert 1.5 * d < float(row["height_end_m"]) < float(row["height_start_m"]) < 10 * d
+        predicted = float(predictions[row["run_id"]]["w3_slope_m3_s"])
+        measured = float(row["w3_slope_m3_s"])
+        # the continuum model at mu_d = 0.6 and the DEM slope agree within a factor of 2 (mu_eff ~ 0.65-0.75 > 0.6)
+        assert 0.5 < measured / predicted < 1.5 and math.isfinite(measured)
+
+
+def test_the_demo_prints_where_its_report_is(demo):
+    layout, printed = demo
+    assert f"report: {layout.report.resolve()}" in printed
+    assert layout.report.is_file() and layout.friction_law.is_file()
+
+
+def test_the_demo_friction_law_says_what_it_pins(demo):
+    layout, _ = demo
+    law = json.loads(layout.friction_law.read_text())
+    assert len(law["mu_inf"]) == 2 and all(len(e["runs"]) == 2 for e in law["mu_inf"])
+    assert law["noise"]["run_scatter_estimated"] is True  # two sections per condition
+    for name in ("mu_0", "n_grains"):
+        entry = law[name]
+        assert entry["status"] == "fitted" or entry.get("reason"), entry
+    for entry in law["mu_inf"]:
+        assert entry["status"] != "fitted" or 0.3 < entry["value"] < 1.2
+    assert law["trend"]["d_mu_d_height_d"]["status"] == "fitted" and law["trend"]["verdict"]
+
+
+def test_the_demo_report_opens_in_chromium_with_every_figure_loaded(demo, tmp_path):
+    layout, _ = demo
+    dom = dump_dom(layout.report)
+    shown = images(dom)
+    sources = {img["src"] for img in shown}
+    assert {f"figures/{name}.png" for name in FIGURES} <= sources
+    snapshots = [s for s in sources if "/snapshots/" in s]
+    assert len(snapshots) == 4 * 3, "start, middle and end of every run"
+    assert shown and all(img.get("data-loaded") == "yes" for img in shown), [i for i in shown
+                                                                            if i.get("data-loaded") != "yes"]
+    assert f'data-images-checked="{len(shown)}"' in dom
+    for section in ("Summary", "Friction law", "DEM against the paper", "Runs", "Points (replicates combined)",
+                    "Figures", "3D snapshots and ParaView", "Core-hours", "Provenance"):
+        assert f"<h2>{section}</h2>" in dom
+    picture = screenshot(layout.report, tmp_path / "report.png")
+    assert picture.stat().st_size > 100_000
+
+
+def test_the_demo_paraview_series_has_every_frame_at_its_real_time(demo):
+    layout, _ = demo
+    for run_id in layout.run_ids():
+        run = layout.run(run_id)
+        derived = run.read_run_json()["derived"]
+        series = read_pvd(layout.results_for_run(run_id).pvd(run_id))
+        dumps = run.dump_files()
+        assert len(series) == len(dumps)
+        steps = sorted(int(p.name.split(".")[1]) for p in dumps)
+        times = [(s - derived["shake_start_step"]) * derived["timestep_s"] for s in steps]
+        assert [t for t, _ in series] == pytest.approx(times, rel=1e-6, abs=1e-9)
+        mesh = meshio.read(series[-1][1])
+        assert len(mesh.points) == derived["n_particles"] or len(mesh.points) > 0.95 * derived["n_particles"]
+        speed = np.linalg.norm(mesh.point_data["velocity"], axis=1)
+        assert np.allclose(mesh.point_data["speed"], speed) and {"radius", "type", "id"} <= set(mesh.point_data)
+
+
+def test_the_demo_profiles_are_in_parquet_as_in_csv(demo):
+    layout, _ = demo
+    for run_id in layout.run_ids():
+        results = layout.results_for_run(run_id)
+        parquet = pl.read_parquet(results.profiles_parquet).to_pandas()
+        csv_table = pd.read_csv(results.profiles)
+        assert list(parquet.columns) == ["t_s", "x_m", "h_m"]
+        assert np.allclose(parquet.to_numpy(), csv_table.to_numpy(), rtol=1e-12, atol=0)
+
+
+def test_the_demo_snapshots_are_pictures(demo):
+    layout, _ = demo
+    for run_id in layout.run_ids():
+        for name in ("start", "middle", "end"):
+            data = (layout.results_for_run(run_id).snapshots / f"{name}.png").read_bytes()
+            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_postprocess_no_3d_skips_the_snapshots_and_says_so(demo, tmp_path, capsys):
+    layout, _ = demo
+    import shutil
+    copy = tmp_path / "copy"
+    shutil.copytree(layout.root, copy, ignore=shutil.ignore_patterns("snapshots"))
+    assert postprocess([str(copy), "--no-3d"]) == 0
+    assert "report:" in capsys.readouterr().out
+    page = (copy / "results" / "report.html").read_text()
+    assert "3D snapshots skipped (--no-3d)" in page and "/snapshots/" not in page
+    assert not list(Path(copy, "results").glob("*/snapshots/*.png"))

@@ -58,6 +58,14 @@ def test_measured_profiles_give_mu_and_the_height_law(measured_csv, tmp_path, ca
     law = summary["height_law"]
     assert law["free"] == ["mu_inf"] and law["mu_0"] == 0.37 and law["n_grains"] == 7.8
     assert law["mu_inf"] == pytest.approx(0.62, rel=0.05)  # the known mu_inf, through 2% noise
+    # The paper-like case a free fit of mu_0, N and mu_inf diverges on (N to its bound, mu_inf to nonsense):
+    # the law leaves N out with that reason, holds the paper's N, and then finds mu_0 and mu_inf.
+    free = summary["law"]["attempts"][0]
+    assert free["level"] == "free" and not free["accepted"] and "n_grains" in free["reason"]
+    assert summary["law"]["level"] == "paper_n"
+    assert summary["law"]["n_grains"]["status"] == "assumed" and "not pinned" in summary["law"]["n_grains"]["reason"]
+    mu_0, mu_inf = summary["law"]["mu_0"], summary["law"]["mu_inf"]["profiles"]
+    assert abs(mu_0["value"] - 0.37) < 3 * mu_0["stderr"] and abs(mu_inf["value"] - 0.62) < 3 * mu_inf["stderr"]
     local = pd.read_csv(out / "local_friction.csv")
     assert list(local.columns[:3]) == ["t_s", "height_m", "mu"]
     error = np.abs(local["mu"].to_numpy() / LAW(local["height_m"].to_numpy()) - 1)
