@@ -176,7 +176,7 @@ def law_document(result: CampaignLaw) -> dict[str, Any]:
                  "peak_inertial_number": parabola.peak_inertial_number.as_dict(), "chi2": parabola.chi2,
                  "dof": parabola.dof, "p_value": parabola.p_value, "verdict": parabola.verdict,
                  "attempts": parabola.attempts},
-        "zeta": {"definition": "zeta = (mu - mu_0)/(mu_inf - mu_0), per window; Eq. (10): zeta = 1 - exp(-H/(N d))",
+        "zeta": {"definition": "zeta = (mu - mu_0)/(mu_inf - mu_0), per window; Eq. (10): zeta = 1 - exp(-h/(N d))",
                  "available": bool(np.isfinite(result.zeta.zeta).any()) if result.zeta.zeta.size else False,
                  "reason": result.zeta.reason, "left_out": result.zeta.left_out},
         "equation_10": equation_10(law, parabola),

@@ -39,8 +39,10 @@ class ConditionPoints:
 
 
 def _note(ax, text: str) -> None:
+    """Why points or a fit are missing, above the axes (clear of the points and the legend)."""
     if text:
-        ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=6, color="0.3", va="bottom", wrap=True)
+        import textwrap
+        ax.set_title("\n".join(textwrap.wrap(text, 95)), fontsize=6, color="0.3", loc="left")
 
 
 def plot_mu_against_height(stem: Path | str, conditions: Sequence[ConditionPoints], note: str = "") -> list[Path]:
@@ -108,6 +110,6 @@ def plot_zeta(stem: Path | str, series: Sequence[ZetaSeries], n_grains: float | 
         ax.plot(x, -np.expm1(-x / n_grains), "k-", lw=1.2, label=f"1 − exp(−H/(N d)), {n_label}")
     ax.plot(x, -np.expm1(-x / paper_n_grains), color="k", label=f"paper: N = {paper_n_grains:g}", **PAPER_STYLE)
     label_axes(fig, ax, "H/d (–)", "ζ (–)")
-    ax.legend(fontsize=6, frameon=False, loc="lower right")
+    ax.legend(fontsize=6, frameon=False, loc="upper left")
     _note(ax, note)
     return save_figure(fig, stem)

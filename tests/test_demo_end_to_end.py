@@ -83,6 +83,7 @@ def test_the_demo_friction_law_says_what_it_pins(demo):
     law = json.loads(layout.friction_law.read_text())
     assert len(law["mu_inf"]) == 2 and all(len(e["runs"]) == 2 for e in law["mu_inf"])
     assert law["noise"]["run_scatter_estimated"] is True  # two sections per condition
+    assert law["noise"]["frame_correlation"] > 0.8, "the README: the DEM's widths wobble slowly"
     for name in ("mu_0", "n_grains"):
         entry = law[name]
         assert entry["status"] == "fitted" or entry.get("reason"), entry
@@ -130,9 +131,9 @@ def test_the_demo_profiles_are_in_parquet_as_in_csv(demo):
     layout, _ = demo
     for run_id in layout.run_ids():
         results = layout.results_for_run(run_id)
-        parquet = pl.read_parquet(results.profiles_parquet).to_pandas()
+        parquet = pl.read_parquet(results.profiles_parquet)
         csv_table = pd.read_csv(results.profiles)
-        assert list(parquet.columns) == ["t_s", "x_m", "h_m"]
+        assert parquet.columns == ["t_s", "x_m", "h_m"] and all(t == pl.Float64 for t in parquet.dtypes)
         assert np.allclose(parquet.to_numpy(), csv_table.to_numpy(), rtol=1e-12, atol=0)
 
 
