@@ -13,7 +13,8 @@ frames (the order turns from round to round):
 
 The machine is shared, so only ratios are printed, each taken within one round (the readers ran
 back to back, under about the same load): their median and range over the rounds, and whether each
-goal holds in the median and in how many rounds.
+goal holds in the median and in how many rounds. The ratio of CPU seconds (every thread, and LPP's
+gunzip child) is printed too: it moves less with the load than the wall ratio does.
 Goals: iter_frames / read_csv <= 0.5, LPP reader / iter_frames >= 10.
 
 With ``--vtk`` the frames are legacy VTK POLYDATA (as ``dump custom/vtk`` writes: float points, int id
@@ -182,6 +183,15 @@ def timed(reader: Callable[[list[Path]], float], paths: list[Path]) -> float:
     return time.perf_counter() - start
 
 
+def timed_cpu(reader: Callable[[list[Path]], float], paths: list[Path]) -> tuple[float, float]:
+    """Wall seconds and CPU seconds of every thread and of the child processes (LPP's gunzip)."""
+    before, start = os.times(), time.perf_counter()
+    reader(paths)
+    wall, after = time.perf_counter() - start, os.times()
+    return wall, sum(getattr(after, k) - getattr(before, k) for k in ("user", "system", "children_user",
+                                                                        "children_system"))
+
+
 def summary(label: str, ratios: list[float], goal: float, at_most: bool, unit: str = "") -> str:
     held = sum(r <= goal if at_most else r >= goal for r in ratios)
     median = statistics.median(ratios)
@@ -209,13 +219,14 @@ def main() -> None:
         sums = {name: reader(paths) for name, reader in readers.items()}  # also warms the page cache
         assert abs(sums["ours"] - sums["full"]) < 1e-9 * args.atoms * args.frames, sums
         assert abs(sums["ours"] - sums["lpp"]) < 1e-9 * args.atoms * args.frames, sums
-        to_full, from_lpp = [], []
+        to_full, from_lpp, cpu_from_lpp = [], [], []
         names = list(readers)
         for round_ in range(args.rounds):
             order = names[round_ % 3:] + names[:round_ % 3]
-            seconds = {name: timed(readers[name], paths) for name in order}
-            to_full.append(seconds["ours"] / seconds["full"])
-            from_lpp.append(seconds["lpp"] / seconds["ours"])
+            measured = {name: timed_cpu(readers[name], paths) for name in order}
+            to_full.append(measured["ours"][0] / measured["full"][0])
+            from_lpp.append(measured["lpp"][0] / measured["ours"][0])
+            cpu_from_lpp.append(measured["lpp"][1] / measured["ours"][1])
     kind = "gzip" if args.gzip else "plain"
     inflate = "isal" if importlib.util.find_spec("isal") else "zlib"
     print(f"{args.frames} frames x {args.atoms} atoms, {kind}, {size_mb:.0f} MB; iter_frames reads {' '.join(NEEDED)} "
@@ -223,6 +234,10 @@ def main() -> None:
     print(f"ratios within each of {args.rounds} rounds: median [min - max]")
     print(summary("iter_frames / full pandas.read_csv", to_full, 0.5, at_most=True))
     print(summary("LPP reader / iter_frames          ", from_lpp, 10, at_most=False, unit="x"))
+    cpu = statistics.median(cpu_from_lpp)
+    print(f"CPU seconds, LPP (with gunzip) / iter_frames (all threads) = {cpu:.2f}x "
+          f"[{min(cpu_from_lpp):.2f}x - {max(cpu_from_lpp):.2f}x]: the wall ratio above it comes from running on "
+          f"both cores (polars' threads" + (", inflating the next file while one is parsed)" if args.gzip else ")"))
 
 
 if __name__ == "__main__":
