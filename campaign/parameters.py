@@ -33,6 +33,22 @@ class Parameter:
     choices: tuple[str, ...] | None = None
     in_run_id: bool = True
     why_range: str = ""
+    #: the bounds a stability study may reach ([ladder] beyond_limits); None: the production bound holds
+    study_low: float | None = None
+    study_high: float | None = None
+    why_study: str = ""
+
+    @property
+    def has_study_range(self) -> bool:
+        return self.study_low is not None or self.study_high is not None
+
+    def beyond_production(self, value: Any) -> bool:
+        """Whether ``value`` lies outside the production range (only possible in a stability study)."""
+        if not self.has_study_range or isinstance(value, str):
+            return False
+        below = self.low is not None and (value <= self.low if self.low_open else value < self.low)
+        above = self.high is not None and (value >= self.high if self.high_open else value > self.high)
+        return below or above
 
     def range_text(self) -> str:
         """The allowed range in words, with the unit: ``0 < value <= 5 mm``."""
@@ -86,7 +102,10 @@ PARAMETERS: tuple[Parameter, ...] = (
        "grain material density (quartz)", low=100.0, high=20000.0),
     _p("youngs_modulus_pa", "youngs_modulus_pa", 1.0, "Pa", float, 5e6,
        "Young's modulus of grains and tray (soft-particle choice: the W^3 slope did not change "
-       "between 5e6 and 5e7 Pa in a first test; the ladder charts it)", low=1e5, high=1e12),
+       "between 5e6 and 5e7 Pa in a first test; the ladder charts it)", low=1e5, high=1e12,
+       why_range="below 1e5 Pa grains overlap by several percent of d (docs/fidelity.md)",
+       study_low=1e3, why_study="the stability map of docs/fidelity.md goes down to where grains overlap by "
+       "several percent of d; a softer bed sinks into itself"),
     _p("poisson_ratio", "poisson_ratio", 1.0, "", float, 0.3, "Poisson's ratio of grains and tray",
        low=0.0, high=0.5, low_open=True, high_open=True),
     _p("restitution", "restitution", 1.0, "", float, 0.6,
@@ -108,7 +127,9 @@ PARAMETERS: tuple[Parameter, ...] = (
     _p("timestep_rayleigh_fraction", "timestep_rayleigh_fraction", 1.0, "", float, 0.2,
        "largest timestep as a fraction of the Rayleigh time of the smallest grain (the actual step is "
        "shortened to fit a whole number of steps per period)", low=0.0, high=0.5, low_open=True,
-       why_range="above about 0.5 t_R Hertz contacts are not resolved (at 2 t_R the bed explodes)"),
+       why_range="above about 0.5 t_R Hertz contacts are not resolved (at 2 t_R the bed explodes)",
+       study_high=3.0, why_study="the stability map of docs/fidelity.md spans 0.1-3 t_R; beyond, every grain "
+       "is lost within a few steps and there is nothing left to map"),
     _p("settle_s", "settle_s", 1.0, "s", float, 0.2,
        "settling time in the confining box before it is removed", low=0.0, high=100.0, low_open=True),
     _p("shake_s", "shake_s", 1.0, "s", float, 3.0,

@@ -21,7 +21,7 @@ from campaign.calibrate import measured_throughput
 from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
-from campaign.scene import Scene, build_scene, to_si
+from campaign.scene import Scene, build_scene, study_overrides, to_si
 from campaign.shell import liggghts_version
 from campaign.errors import LayoutError, SpecError
 from campaign.spec import Spec, load_spec, run_parameter_hash
@@ -85,11 +85,10 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
 def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None) -> list[PlannedRun]:
     """Validate and render every run in memory (raises :class:`SpecError` before anything is written)."""
     runs: list[PlannedRun] = []
-    grid_keys = list(spec.grid)
     template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + [MESH_TEMPLATE])
     for params in spec.runs():
         scene = build_scene(params, throughput=throughput)
-        run_id = make_run_id(params, grid_keys)
+        run_id = make_run_id(params, spec.id_keys(params))
         si = to_si(params)
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
                    "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN}
@@ -100,6 +99,9 @@ def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: floa
                   "choices": scene.choices, "warnings": scene.warnings,
                   "provenance": {"spec_sha256": spec_sha, "package_version": __version__,
                                  "template_sha256": template_sha, "liggghts_version": ligg_version}}
+        overrides = study_overrides(params)
+        if overrides:
+            record["study_overrides"] = overrides
         runs.append(PlannedRun(run_id, params, si, scene, deck, meshes, record))
     return runs
 

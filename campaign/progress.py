@@ -60,6 +60,8 @@ class ThermoTail:
         self.loop_atoms: int | None = None
         self.error_line: str | None = None
         self.warnings: list[str] = []
+        #: (step, total kinetic energy in J) of every thermo line with a KinEng column
+        self.kinetic_energy: list[tuple[int, float]] = []
         #: LIGGGHTS caught SIGINT/SIGTERM: it then writes restart_forced_liggghts_<step>.data, ends the run
         #: early, still prints "Loop time ... for <planned> steps", and exits with code 0
         self.signal_caught = False
@@ -110,6 +112,8 @@ class ThermoTail:
             if "atoms" in row:
                 self.atoms = int(float(row["atoms"]))
                 self.peak_atoms = max(self.peak_atoms, self.atoms)
+            if "kineng" in row and self.step is not None:
+                self.kinetic_energy.append((self.step, float(row["kineng"])))
             return
         if tokens[0] == "Loop":
             match = _LOOP.match(line.strip())

@@ -33,7 +33,7 @@ from campaign.state import (DAMAGED, DONE, FAILED, MISSING_DECK, RETAKEN_CAUSES,
                             RunState, hostname, missing_input, orphan_child_alive, other_host, own_identity,
                             process_started, read_state, recorded_state, same_process_alive, stale_reason, utc_now,
                             write_state)
-from campaign.verdict import Verdict, judge
+from campaign.verdict import RunScales, Verdict, judge
 
 __all__ = ["RunOutcome", "StopRequest", "claim_lock", "judge", "kept_finished", "run_one", "run_task",
            "settle_rebuilt", "stop_on_signals", "stop_orphan"]
@@ -273,10 +273,12 @@ def stop_orphan(state: RunState, grace_s: float = GRACE_S) -> None:
 # --- one run --------------------------------------------------------------------------------------------------
 
 
-def _run_numbers(paths: RunPaths) -> tuple[int | None, int | None]:
-    derived = paths.read_run_json().get("derived", {})
+def _run_numbers(paths: RunPaths) -> tuple[int | None, int | None, RunScales | None]:
+    record = paths.read_run_json()
+    derived = record.get("derived", {})
     n_steps, n_particles = derived.get("n_steps"), derived.get("n_particles")
-    return (int(n_steps) if n_steps is not None else None, int(n_particles) if n_particles is not None else None)
+    return (int(n_steps) if n_steps is not None else None, int(n_particles) if n_particles is not None else None,
+            RunScales.from_run_json(record))
 
 
 def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: float | None = None,
@@ -300,7 +302,7 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
         rebuilt = settle_rebuilt(layout, run_id)
         if rebuilt is not None:
             return RunOutcome(run_id, False, read_state(paths), rebuilt)
-    n_steps, grains_expected = _run_numbers(paths) if missing is None else (None, None)
+    n_steps, grains_expected, scales = _run_numbers(paths) if missing is None else (None, None, None)
     command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
     mine, found, note = _claim(layout, paths, ranks=ranks, command=command,
                                retry_failed=retry_failed, rerun_done=rerun_done, missing=missing)
@@ -325,7 +327,7 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
         if on_start is not None:
             on_start(mine)
         verdict, tail = _follow(proc, paths, n_steps, grains_expected, timeout_s=timeout_s, stop=stop,
-                                on_step=on_step, poll_s=poll_s)
+                                on_step=on_step, poll_s=poll_s, scales=scales)
         wall_s = time.monotonic() - t0
     except BaseException as exc:  # a bug or an error of ours: never leave the run marked running
         if proc is not None and proc.poll() is None:
@@ -338,12 +340,15 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
 
 def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains_expected: int | None, *,
             timeout_s: float | None, stop: StopRequest, on_step: StepCallback | None,
-            poll_s: float) -> tuple[Verdict, ThermoTail]:
+            poll_s: float, scales: RunScales | None = None) -> tuple[Verdict, ThermoTail]:
     """Wait for ``proc``, looking at its screen output every ``poll_s``; stop it on timeout or request."""
     exited = threading.Event()
+    usage: dict[str, float] = {}
 
     def wait_for_exit() -> None:
-        proc.wait()
+        cpu_s = wait_with_cpu_time(proc)
+        if cpu_s is not None:
+            usage["cpu_s"] = cpu_s
         exited.set()
 
     threading.Thread(target=wait_for_exit, name=f"wait-{paths.run_id}", daemon=True).start()
@@ -365,14 +370,31 @@ def _follow(proc: subprocess.Popen, paths: RunPaths, n_steps: int | None, grains
     finally:
         if not exited.is_set():
             stop_process_group(proc)
+        exited.wait(GRACE_S)  # the waiting thread sets the exit code and CPU time
     tail.poll()
     ended_early = (proc.returncode != 0 or tail.signal_caught) and not tail.error_line
     if stopped_by is None and not timed_out and ended_early and (stop.wait(SIGNAL_RACE_S) or stop.is_set()):
         stopped_by = stop.cause  # a signal for the whole job (scancel) reached LIGGGHTS first
     verdict = judge(exit_code=proc.returncode, tail=tail, n_steps=n_steps, grains_expected=grains_expected,
-                    timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by)
+                    timeout_s=timeout_s, timed_out=timed_out, stopped_by=stopped_by, scales=scales)
     verdict.exit_code = proc.returncode
+    verdict.cpu_s = usage.get("cpu_s")
     return verdict, tail
+
+
+def wait_with_cpu_time(proc: subprocess.Popen) -> float | None:
+    """Wait for ``proc`` to exit, set its exit code, and return the CPU seconds (user + system) it and the
+    descendants it waited for (mpirun's ranks) used, from ``wait4``; None if it was reaped elsewhere.
+
+    CPU time, unlike wall time, hardly depends on how loaded a shared machine is: it is what a run costs.
+    """
+    try:
+        _pid, status, rusage = os.wait4(proc.pid, 0)
+    except ChildProcessError:  # already reaped (by Popen.poll from another thread)
+        proc.wait()
+        return None
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return rusage.ru_utime + rusage.ru_stime
 
 
 def _finish(paths: RunPaths, mine: RunState, verdict: Verdict, tail: ThermoTail, wall_s: float,
@@ -382,9 +404,10 @@ def _finish(paths: RunPaths, mine: RunState, verdict: Verdict, tail: ThermoTail,
     final = replace(mine, extra=dict(mine.extra), state=verdict.state, cause=verdict.cause,
                     reason=verdict.reason, exit_code=verdict.exit_code, finished_at=utc_now(),
                     wall_s=round(wall_s, 3), core_s=core_s,
+                    cpu_s=round(verdict.cpu_s, 3) if verdict.cpu_s is not None else None,
                     steps=tail.step if tail.step is not None else tail.loop_steps, grains_end=tail.grains_end,
                     error_line=tail.error_line, grains_lost=verdict.grains_lost or None,
-                    warnings=list(tail.warnings) or None,
+                    warnings=list(tail.warnings) + list(verdict.warnings) or None,
                     grains_expected=grains_expected)
     if verdict.state == DONE and core_s > 0:
         final.particle_steps_per_core_s = round(tail.loop_particle_steps / core_s, 1)

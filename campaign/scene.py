@@ -105,6 +105,8 @@ class Scene:
     neighbor_skin_m: float
     seeds: list[int]
     est_core_seconds: float
+    #: the deck allows a Young's modulus below LIGGGHTS' SI floor (``soft_particles yes``)
+    soft_particles: bool = False
     choices: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -135,6 +137,29 @@ class _Sizes(NamedTuple):
     @property
     def largest_m(self) -> float:
         return max(self.diameters_m)
+
+
+def study_overrides(params: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """The keys of a run beyond their production range (a stability study's ``[ladder] beyond_limits``):
+    key -> its value, the production limit and the study limit, in the key's unit (run.json ``study_overrides``)."""
+    out: dict[str, dict[str, float]] = {}
+    for p in PARAMETERS:
+        if p.beyond_production(params[p.key]):
+            above = p.high is not None and params[p.key] > p.high
+            out[p.key] = {"value": params[p.key], "production_limit": p.high if above else p.low,
+                          "study_limit": p.study_high if above else p.study_low}
+    return out
+
+
+def _note_overrides(params: dict[str, Any], notes: _Notes) -> None:
+    """A sentence and a warning for every key beyond its production range: such a run is a stability study's."""
+    for key, limits in study_overrides(params).items():
+        notes.choices[f"study_override_{key}"] = (
+            f"{key} = {limits['value']:g}, beyond its production limit {limits['production_limit']:g} (allowed up to "
+            f"{limits['study_limit']:g} by [ladder] beyond_limits for a stability study)")
+        notes.warnings.append(f"{key} = {limits['value']:g} is beyond its production limit "
+                              f"{limits['production_limit']:g} (stability study): the run may lose grains or blow "
+                              f"up, and its results are no production result")
 
 
 def _driving(si: dict[str, Any]) -> dict[str, float]:
@@ -191,6 +216,20 @@ def _check_spreading(si: dict[str, Any], gamma: float, notes: _Notes) -> None:
         notes.warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
                               f"(mu = {DEFAULT_MU:g}) needs to leave the box-release transient and fit the W^3 "
                               f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
+
+
+#: LIGGGHTS 3.8 refuses a Young's modulus below this in SI units unless the deck says ``soft_particles yes``
+LIGGGHTS_SOFT_FLOOR_PA = 5e6
+
+
+def _contacts(si: dict[str, Any], notes: _Notes) -> dict[str, Any]:
+    """Whether the deck must allow soft particles (a modulus below LIGGGHTS' sanity floor of 5e6 Pa)."""
+    soft = si["youngs_modulus_pa"] < LIGGGHTS_SOFT_FLOOR_PA
+    if soft:
+        notes.choices["soft_particles"] = (
+            f"youngs_modulus_pa = {si['youngs_modulus_pa']:g} is below LIGGGHTS' floor of {LIGGGHTS_SOFT_FLOOR_PA:g} "
+            f"Pa for SI units, so the deck says soft_particles yes; check the overlaps (postprocess reports them)")
+    return {"soft_particles": soft}
 
 
 def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
@@ -281,6 +320,7 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> S
     """
     si = to_si(params)
     notes = _Notes()
+    _note_overrides(params, notes)
     driving = _driving(si)
     sizes = _sizes(si, notes)
     layer_h = _check_geometry(params, si, sizes, notes)
@@ -288,12 +328,14 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> S
     steps = _time_steps(si, sizes, driving["period_s"], notes)
     grains = _grains(si, sizes, layer_h, notes)
     box = _box(si, sizes, grains["insert_height_m"], notes)
+    contacts = _contacts(si, notes)
     rate = throughput if throughput else si["throughput_particle_steps_per_core_s"]
-    return Scene(**driving, **steps, **grains, **box, grain_diameters_m=sizes.diameters_m,
+    return Scene(**driving, **steps, **grains, **box, **contacts, grain_diameters_m=sizes.diameters_m,
                  mass_fractions=sizes.mass_fractions, layer_height_m=layer_h,
                  seeds=seeds_for(si["seed"], len(sizes.diameters_m) + 2),
                  est_core_seconds=grains["n_particles"] * steps["n_steps"] / rate + 0.4,
                  choices=notes.choices, warnings=notes.warnings)
 
 
-__all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "to_si"]
+__all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "study_overrides",
+           "to_si"]

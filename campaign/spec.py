@@ -9,6 +9,15 @@
     frequency_hz = [28]
     section_mm2 = [90]
     seed = [0, 1, 2]           # replicates are an axis too
+    [ladder]                   # optional: one knob at a time (campaign ladder writes this table)
+    youngs_modulus_pa = [2e7, 5e7]      # each value is a rung: every grid run with this one key changed
+    timestep_rayleigh_fraction = [0.1, 1.0]
+    beyond_limits = ["timestep_rayleigh_fraction"]   # a stability study: up to the key's study limit
+
+A ``[ladder]`` value equal to the key's value in the spec is the base rung itself (planned once). A
+key named in ``beyond_limits`` may leave its production range, up to its study limits
+(:attr:`campaign.parameters.Parameter.study_low`, ``study_high``); such runs record it in run.json
+(``study_overrides``) and are expected to fail: that is what a stability study maps.
 
 Every key and its range is in :mod:`campaign.parameters`. Validation raises :class:`SpecError`
 with the field, the value, the allowed range with its unit, and what to do.
@@ -21,7 +30,7 @@ import json
 import math
 import tomllib
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +40,9 @@ from campaign.errors import SpecError, did_you_mean
 from campaign.parameters import (BY_KEY, DEFAULT_PRESET, MAX_RUNS, PARAMETERS, PRESET_GRIDS, PRESET_NAMES,
                                  PRESETS, Parameter)
 
-TOP_LEVEL_WORDS = ("preset", "grid")
+TOP_LEVEL_WORDS = ("preset", "grid", "ladder")
+#: the word of a [ladder] table that names the keys allowed beyond their production range
+BEYOND_LIMITS = "beyond_limits"
 
 
 @dataclass(frozen=True)
@@ -42,23 +53,47 @@ class Spec:
     fixed: dict[str, Any]
     grid: dict[str, list[Any]]
     warnings: list[str] = field(default_factory=list)
+    #: one knob at a time: key -> the values of its rungs other than the base value (``[ladder]``)
+    ladder: dict[str, list[Any]] = field(default_factory=dict)
+    #: the ladder keys allowed beyond their production range, up to their study limit
+    beyond_limits: tuple[str, ...] = ()
 
-    def n_runs(self) -> int:
+    def n_grid_runs(self) -> int:
         return math.prod(len(v) for v in self.grid.values())
 
-    def runs(self) -> Iterator[dict[str, Any]]:
-        """Every run's complete parameter set (spec keys, spec units), in grid order."""
+    def n_runs(self) -> int:
+        """Runs of the grid, and of every ladder rung (each rung repeats the grid with one key changed)."""
+        return self.n_grid_runs() * (1 + sum(len(v) for v in self.ladder.values()))
+
+    def grid_runs(self) -> Iterator[dict[str, Any]]:
+        """The grid's runs (the base rung of a ladder), in grid order."""
         keys = list(self.grid)
         for combo in itertools.product(*(self.grid[k] for k in keys)):
             params = dict(self.fixed)
             params.update(zip(keys, combo))
             yield {p.key: params[p.key] for p in PARAMETERS}
 
+    def runs(self) -> Iterator[dict[str, Any]]:
+        """Every run's complete parameter set (spec keys, spec units): the grid, then each ladder rung's grid."""
+        yield from self.grid_runs()
+        for key, values in self.ladder.items():
+            for value in values:
+                for params in self.grid_runs():
+                    yield {**params, key: value}
+
+    def id_keys(self, params: dict[str, Any]) -> list[str]:
+        """The keys a run's id names besides a, f, S and the seed: the grid axes, and its rung's ladder key."""
+        return list(self.grid) + [k for k in self.ladder if params[k] != self.fixed[k]]
+
     def to_toml(self) -> str:
         """The resolved spec as TOML: every default filled in (stable text for stable input)."""
         doc: dict[str, Any] = {"preset": self.preset}
         doc.update({p.key: self.fixed[p.key] for p in PARAMETERS if p.key in self.fixed})
         doc["grid"] = {k: list(v) for k, v in self.grid.items()}
+        if self.ladder:
+            doc["ladder"] = {k: list(v) for k, v in self.ladder.items()}
+            if self.beyond_limits:
+                doc["ladder"][BEYOND_LIMITS] = list(self.beyond_limits)
         header = ("# Resolved campaign spec written by `campaign plan`: every default filled in.\n"
                   "# Plan it again with `campaign plan spec.toml --out <this folder>`.\n")
         return header + tomli_w.dumps(doc)
@@ -72,8 +107,17 @@ def _nearest(word: str, options: list[str]) -> str:
     return f"; did you mean {near!r}?" if near else "; valid keys are listed in the README (campaign init writes them all)"
 
 
-def check_value(param: Parameter, value: Any, where: str) -> Any:
-    """Check one value of ``param`` given at ``where`` (e.g. ``grid.amplitude_mm[1]``); return it coerced."""
+def check_value(param: Parameter, value: Any, where: str, beyond_limits: bool = False) -> Any:
+    """Check one value of ``param`` given at ``where`` (e.g. ``grid.amplitude_mm[1]``); return it coerced.
+
+    With ``beyond_limits`` (a ``[ladder]`` key named in ``beyond_limits``) the bounds are the key's study
+    limits (:attr:`~campaign.parameters.Parameter.study_low`, ``study_high``) instead of its production range.
+    """
+    study = param
+    if beyond_limits and param.has_study_range:
+        param = replace(param, why_range=f"the study limits of {param.key}: {param.why_study}",
+                        **({"low": param.study_low, "low_open": False} if param.study_low is not None else {}),
+                        **({"high": param.study_high, "high_open": False} if param.study_high is not None else {}))
     unit = f" {param.unit}" if param.unit else ""
     if param.kind is str:
         if not isinstance(value, str):
@@ -97,11 +141,66 @@ def check_value(param: Parameter, value: Any, where: str) -> Any:
     above = param.high is not None and (value >= param.high if param.high_open else value > param.high)
     if below or above:
         why = f" ({param.why_range})" if param.why_range else ""
+        if not beyond_limits and study.has_study_range and ((above and study.study_high is not None
+                                                             and value <= study.study_high)
+                                                            or (below and study.study_low is not None
+                                                                and value >= study.study_low)):
+            bound = study.study_high if above else study.study_low
+            why += (f"; a stability study may go {'up' if above else 'down'} to {_g(bound)}{unit} in a [ladder] "
+                    f"table with beyond_limits = [\"{param.key}\"] (campaign ladder --beyond-limits)")
         if param.low == 0 and param.low_open and value <= 0:
             raise SpecError(f"{where} = {value:g}{unit} must be positive: allowed {param.range_text()}{why}")
         raise SpecError(f"{where} = {value:g}{unit} is out of range: allowed {param.range_text()}{why}; "
                         f"change the value or remove the key to use the default")
     return value
+
+
+def _g(value: float) -> str:
+    return f"{value:g}"
+
+
+def parse_ladder(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
+                 source: str) -> tuple[dict[str, list[Any]], tuple[str, ...]]:
+    """The ``[ladder]`` table: each key's rung values other than its base value, and ``beyond_limits``."""
+    if not isinstance(doc, dict):
+        raise SpecError(f"{source}: ladder must be a table ([ladder]) of keys and lists of values, "
+                        f"not {type(doc).__name__}")
+    beyond = doc.get(BEYOND_LIMITS, [])
+    if not isinstance(beyond, list) or not all(isinstance(k, str) for k in beyond):
+        raise SpecError(f"{source}: ladder.{BEYOND_LIMITS} = {beyond!r} must be a list of key names, "
+                        f"e.g. [\"timestep_rayleigh_fraction\"]")
+    studied = [p.key for p in PARAMETERS if p.has_study_range]
+    for key in beyond:
+        if key not in doc:
+            raise SpecError(f"{source}: ladder.{BEYOND_LIMITS} names {key!r}, which is not a key of [ladder]; "
+                            f"name only keys the ladder varies")
+        if BY_KEY.get(key) is None or not BY_KEY[key].has_study_range:
+            raise SpecError(f"{source}: ladder.{BEYOND_LIMITS} names {key!r}, which has no study limit; only "
+                            f"{', '.join(studied)} may leave the production range")
+    ladder: dict[str, list[Any]] = {}
+    for key, values in doc.items():
+        if key == BEYOND_LIMITS:
+            continue
+        if key not in BY_KEY:
+            raise SpecError(f"{source}: unknown ladder key ladder.{key}{_nearest(key, list(BY_KEY))}")
+        if not BY_KEY[key].in_run_id:
+            raise SpecError(f"{source}: ladder.{key} cannot be a rung: it is a cost-model figure that changes no "
+                            f"run; give one value at the top level ({key} = ...)")
+        if key in grid:
+            raise SpecError(f"{source}: {key} is both a grid axis and a ladder key; a rung changes a key the grid "
+                            f"keeps fixed: keep it in one of them")
+        if not isinstance(values, list):
+            values = [values]
+        if not values:
+            raise SpecError(f"{source}: ladder.{key} is empty; give at least one value, "
+                            f"allowed {BY_KEY[key].range_text()}")
+        checked = [check_value(BY_KEY[key], v, f"ladder.{key}[{i}]", beyond_limits=key in beyond)
+                   for i, v in enumerate(values)]
+        if len(set(checked)) != len(checked):
+            dup = next(v for v in checked if checked.count(v) > 1)
+            raise SpecError(f"{source}: ladder.{key} lists {dup!r} twice; each value is a rung, list it once")
+        ladder[key] = [v for v in checked if v != fixed[key]]
+    return {k: v for k, v in ladder.items() if v}, tuple(k for k in beyond if ladder.get(k))
 
 
 def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
@@ -151,11 +250,15 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
     n_runs = math.prod(len(v) for v in grid.values()) if grid else 0
     if n_runs == 0:
         raise SpecError(f"{source}: [grid] is empty; give at least amplitude_mm, frequency_hz, section_mm2")
+    fixed = {k: v for k, v in fixed.items() if k not in grid}
+    ladder, beyond = parse_ladder(doc["ladder"], grid, fixed, source) if "ladder" in doc else ({}, ())
+    n_runs *= 1 + sum(len(v) for v in ladder.values())
     if n_runs > MAX_RUNS:
         sizes = " x ".join(f"{len(v)} {k}" for k, v in grid.items())
-        raise SpecError(f"{source}: the grid holds {n_runs:,} runs ({sizes}), over the limit of "
+        rungs = f" x {1 + sum(len(v) for v in ladder.values())} ladder rungs" if ladder else ""
+        raise SpecError(f"{source}: the grid holds {n_runs:,} runs ({sizes}{rungs}), over the limit of "
                         f"{MAX_RUNS:,}; split the campaign or use fewer values per axis")
-    return Spec(preset=preset, fixed={k: v for k, v in fixed.items() if k not in grid}, grid=grid)
+    return Spec(preset=preset, fixed=fixed, grid=grid, ladder=ladder, beyond_limits=beyond)
 
 
 def read_toml(path: Path, what: str, how_to_write: str) -> dict[str, Any]:

@@ -18,6 +18,8 @@ Schema (``schema`` 1; keys absent when they do not apply)::
     ranks, command                          MPI ranks and the argv that was started
     started_at, finished_at                 UTC ISO 8601
     wall_s, core_s                          wall seconds and wall x ranks
+    cpu_s                                   CPU seconds (user + system) of LIGGGHTS, its MPI ranks included:
+                                            what the run cost, far less sensitive to a loaded machine
     steps, grains_end                       time steps run ("Loop time ... for N steps") and grains at the end
     particle_steps_per_core_s               sum(steps x grains) / core_s, start-up included
     exit_code                               LIGGGHTS's exit code (negative: killed by that signal)
@@ -85,6 +87,7 @@ class RunState:
     finished_at: str | None = None
     wall_s: float | None = None
     core_s: float | None = None
+    cpu_s: float | None = None
     steps: int | None = None
     grains_end: int | None = None
     particle_steps_per_core_s: float | None = None
