@@ -182,6 +182,14 @@ class ResultPaths:
     def pvd(self, run_id: str) -> Path:
         return self.paraview / f"{run_id}.pvd"
 
+    def frame_vtu(self, timestep: int) -> Path:
+        """One frame of the ParaView series."""
+        return self.paraview / f"frame_{timestep}.vtu"
+
+    def snapshot(self, moment: str) -> Path:
+        """The 3D picture at ``moment`` (``start``, ``middle``, ``end``)."""
+        return self.snapshots / f"{moment}.png"
+
 
 @dataclass(frozen=True)
 class CampaignLayout:
@@ -296,9 +304,18 @@ class CampaignLayout:
     def figures_dir(self) -> Path:
         return self.results_dir / "figures"
 
+    def figure(self, name: str) -> Path:
+        """A figure's path without its suffix (``figures/fig2c``: ``.png`` and ``.svg`` are written)."""
+        return self.figures_dir / name
+
     @property
     def report(self) -> Path:
         return self.results_dir / "report.html"
+
+    @property
+    def report_fingerprint(self) -> Path:
+        """What the last report was made from (runs.csv, dumps, options): it is made again only when that changes."""
+        return self.results_dir / ".report.fingerprint"
 
     def require(self) -> "CampaignLayout":
         """Raise :class:`LayoutError` unless this folder holds a planned campaign."""

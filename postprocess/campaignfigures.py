@@ -133,20 +133,19 @@ def _law_note(result: CampaignLaw) -> str:
 
 def draw_figures(layout: CampaignLayout, table: pd.DataFrame, result: CampaignLaw) -> dict[str, list[Path]]:
     """Draw every figure of :data:`FIGURES` into ``results/figures``; return name -> [png, svg]."""
-    out_dir = layout.figures_dir
     figures: dict[str, list[Path]] = {}
-    figures["fig2ab"] = plot_rescaled_profiles(out_dir / "fig2ab", rescaled_profiles(layout, table))
-    figures["fig2c"] = plot_spreading(out_dir / "fig2c", spreading_series(layout, table))
+    figures["fig2ab"] = plot_rescaled_profiles(layout.figure("fig2ab"), rescaled_profiles(layout, table))
+    figures["fig2c"] = plot_spreading(layout.figure("fig2c"), spreading_series(layout, table))
     colours = _amplitude_colours(table)
     runs = [RunOnBeta(_run_label(r), r["gamma"] / r["mu_eff"], r["gamma"] * r["mu_eff_stderr"] / r["mu_eff"] ** 2,
                       colours[r["amplitude_m"]]) for _, r in _ok_runs(table).iterrows()]
-    png = plot_beta(out_dir / "fig3a.png", runs=runs)
+    png = plot_beta(layout.figure("fig3a").with_suffix(".png"), runs=runs)
     figures["fig3a"] = [png, png.with_suffix(".svg")]
-    figures.update(_law_figures(out_dir, result))
+    figures.update(_law_figures(layout, result))
     return figures
 
 
-def _law_figures(out_dir: Path, result: CampaignLaw) -> dict[str, list[Path]]:
+def _law_figures(layout: CampaignLayout, result: CampaignLaw) -> dict[str, list[Path]]:
     law, windows = result.law, result.windows
     keys = list(result.conditions)
     colour = {k: condition_colour(i) for i, k in enumerate(keys)}
@@ -167,7 +166,7 @@ def _law_figures(out_dir: Path, result: CampaignLaw) -> dict[str, list[Path]]:
         points.append(ConditionPoints(f"{key} (I = {cond.inertial_number:.2f})", colour[key],
                                       rows["height_m"].to_numpy() * 1e3, rows["mu"].to_numpy(),
                                       rows["mu_stderr"].to_numpy(), fitted, paper, curve * 1e3))
-    out = {"fig3b": plot_mu_against_height(out_dir / "fig3b", points, note)}
+    out = {"fig3b": plot_mu_against_height(layout.figure("fig3b"), points, note)}
     deep = [DeepPoint(key, colour[key], result.conditions[key].inertial_number, law.mu_inf[key].value,
                       law.mu_inf[key].stderr) for key in keys if law.mu_inf.get(key) is not None
             and law.mu_inf[key].known]
@@ -180,7 +179,7 @@ def _law_figures(out_dir: Path, result: CampaignLaw) -> dict[str, list[Path]]:
         "no parabola pinned")
     if law.level == "height_independent":
         note_i = (note_i + "; " if note_i else "") + "points: height-independent μ, not μ∞ proper"
-    out["fig3c"] = plot_mu_inf_against_i(out_dir / "fig3c", deep, curve_i, fitted_i,
+    out["fig3c"] = plot_mu_inf_against_i(layout.figure("fig3c"), deep, curve_i, fitted_i,
                                          deep_layer_friction(curve_i), note_i)
     zeta = result.zeta
     series = []
@@ -194,5 +193,5 @@ def _law_figures(out_dir: Path, result: CampaignLaw) -> dict[str, list[Path]]:
     n_label = f"N = {law.n_grains.value:.3g}" + (" (held)" if law.n_grains.status == "assumed" else " (fitted)")
     zeta_note = zeta.reason or "; ".join(f"{k}: {v}" for k, v in zeta.left_out.items())
     top_d = float(np.nanmax(zeta.height_d)) if zeta.height_d.size else 0.0
-    out["fig3d"] = plot_zeta(out_dir / "fig3d", series, n_value, n_label, PAPER["n_grains"], top_d, zeta_note)
+    out["fig3d"] = plot_zeta(layout.figure("fig3d"), series, n_value, n_label, PAPER["n_grains"], top_d, zeta_note)
     return out

@@ -80,7 +80,7 @@ def write_pvd_series(run: RunPaths, results: ResultPaths, timestep_s: float, sha
     with warnings.catch_warnings():  # a last frame cut short is left out here as in the pipeline, which says so
         warnings.simplefilter("ignore", TruncatedFrameWarning)
         for frame in iter_frames(dumps, COLUMNS, timestep_s=timestep_s, time_origin_step=shake_start_step):
-            path = results.paraview / f"frame_{frame.timestep}.vtu"
+            path = results.frame_vtu(frame.timestep)
             _write_vtu(path, frame.data)
             frames.append(SeriesFrame(frame.timestep, float(frame.time_s), path))
     atomic.write_text(pvd, pvd_text(frames, results.paraview))

@@ -73,7 +73,7 @@ def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool) -> RunAr
     if snapshots and frames:
         from postprocess.snapshots import render_snapshots  # pyvista loads VTK: only when asked for
 
-        pictures = render_snapshots(frames, results.snapshots, float(si["tray_length_m"]), float(si["slice_width_m"]),
+        pictures = render_snapshots(frames, results, float(si["tray_length_m"]), float(si["slice_width_m"]),
                                     float(si["grain_diameter_m"]), run_id)
         made.snapshots = [_relative(p, layout) for p in pictures]
     elif not snapshots:
@@ -175,7 +175,7 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
     layout = CampaignLayout(Path(directory))
     say = progress or (lambda message: None)
     fingerprint = _fingerprint(layout, snapshots)
-    stamp = layout.results_dir / ".report.fingerprint"
+    stamp = layout.report_fingerprint
     if not force and layout.report.is_file() and stamp.is_file() and stamp.read_text() == fingerprint:
         say(f"{layout.report} is up to date (runs and options unchanged)")
         return layout.report

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from campaign import atomic
+from campaign.layout import ResultPaths
 from postprocess.paraview import SeriesFrame
 
 #: Which frames, by name: (name, position in the series from 0 to 1).
@@ -43,23 +44,23 @@ def _tray(pv, tray_length_m: float, slice_width_m: float, wall_height_m: float, 
     return floor, walls
 
 
-def render_snapshots(frames: Sequence[SeriesFrame], out_dir: Path, tray_length_m: float, slice_width_m: float,
+def render_snapshots(frames: Sequence[SeriesFrame], results: ResultPaths, tray_length_m: float, slice_width_m: float,
                      grain_diameter_m: float, title: str = "") -> list[Path]:
-    """Render :func:`chosen_frames` to ``out_dir/<name>.png``; return the paths.
+    """Render :func:`chosen_frames` to ``results.snapshot(name)``; return the paths.
 
     Parameters
     ----------
     frames : sequence of SeriesFrame
         The run's frames (``.vtu`` files and times).
-    out_dir : Path
-        Folder for the pictures.
+    results : ResultPaths
+        The run's result folder (the pictures go to ``snapshots/``).
     tray_length_m, slice_width_m, grain_diameter_m : float
         The tray's length along x, the slice's width along y and the mean grain diameter (m).
     title : str
         Written above each picture with the frame's time.
     """
     chosen = chosen_frames(frames)
-    wanted = [out_dir / f"{name}.png" for name, _ in chosen]
+    wanted = [results.snapshot(name) for name, _ in chosen]
     newest = max((frame.path.stat().st_mtime_ns for _, frame in chosen if frame.path.is_file()), default=0)
     if wanted and all(p.is_file() and p.stat().st_mtime_ns > newest for p in wanted):
         return wanted  # up to date: the frames have not changed since they were drawn
@@ -89,7 +90,7 @@ def render_snapshots(frames: Sequence[SeriesFrame], out_dir: Path, tray_length_m
         plotter.camera_position = "xz"
         plotter.camera.elevation = 18.0
         plotter.camera.zoom(1.6)
-        path = out_dir / f"{name}.png"
+        path = results.snapshot(name)
         atomic.write_with(path, lambda tmp, plotter=plotter: plotter.screenshot(str(tmp)))
         plotter.close()
         paths.append(path)
