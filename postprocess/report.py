@@ -30,6 +30,7 @@ import pandas as pd
 
 from campaign import atomic
 from campaign.layout import CampaignLayout
+from campaign.parameters import PARAMETERS
 from campaign.state import read_state
 from postprocess.campaignfigures import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
@@ -87,7 +88,7 @@ def points_table(layout: CampaignLayout, table: pd.DataFrame) -> tuple[pd.DataFr
         return pd.read_csv(layout.points_table), f"{layout.points_table.name} (written by postprocess)"
     manifest = pd.DataFrame(layout.read_manifest())
     manifest = manifest.apply(_numeric_if_possible)
-    keys = [c for c in manifest.columns if c not in POINT_SKIP]
+    keys = [p.si_name for p in PARAMETERS if p.si_name in manifest.columns and p.si_name not in POINT_SKIP]
     varying = [c for c in keys if manifest[c].nunique() > 1]
     merged = table.merge(manifest[["run_id", *keys]].rename(columns={c: f"{c}__plan" for c in keys}), on="run_id")
     group = [f"{c}__plan" for c in keys]

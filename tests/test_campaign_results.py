@@ -174,3 +174,21 @@ def test_a_label_without_a_unit_is_refused():
     with pytest.raises(ValueError, match="has no unit in parentheses"):
         label_axes(fig, ax, "H", "mu (–)")
     assert math.isfinite(1.0)
+
+
+def test_the_report_combines_replicates_when_points_csv_is_not_there(tmp_path):
+    from postprocess.report import points_table
+    layout = CampaignLayout(tmp_path)
+    pd.DataFrame({"run_id": ["a", "b", "c"], "amplitude_m": [3e-4, 3e-4, 5e-4], "section_m2": [2.4e-5] * 3,
+                  "seed": [0, 1, 0], "n_particles": [891, 891, 891]}).to_csv(layout.manifest, index=False)
+    runs = pd.DataFrame({"run_id": ["a", "b", "c"], "mu_eff": [0.64, 0.66, 0.75], "flag": ["ok", "ok", "ok"]})
+    points, source = points_table(layout, runs)
+    assert "combined here" in source
+    assert list(points.columns) == ["amplitude_m", "n", "n_ok", "mu_eff_mean", "mu_eff_sd"]
+    first = points.iloc[0]
+    assert first["n"] == 2 and first["mu_eff_mean"] == pytest.approx(0.65)
+    assert first["mu_eff_sd"] == pytest.approx(np.std([0.64, 0.66], ddof=1))
+    assert math.isnan(points.iloc[1]["mu_eff_sd"])
+    layout.results_dir.mkdir()
+    pd.DataFrame({"amplitude_m": [3e-4], "mu_eff_mean": [0.65]}).to_csv(layout.points_table, index=False)
+    assert points_table(layout, runs)[1].startswith("points.csv")
