@@ -29,6 +29,7 @@
         law_windows.csv    the independent windows that law was fitted to
         report.html        the campaign report (figures/ beside it)
         figures/           the paper's figures from this campaign, PNG and SVG
+        points.csv         one row per driving point: its seed replicates combined
         <run_id>/          per-run results of postprocess (ResultPaths):
           spreading.csv, local_friction.csv, profiles.csv, summary.json,
           profiles.parquet, snapshots/<when>.png, paraview/<run_id>.pvd and paraview/frame_<step>.vtu
@@ -290,7 +291,10 @@ class CampaignLayout:
     @property
     def points_table(self) -> Path:
         """Replicates combined per point (every run parameter but the seed)."""
-        return self.results_dir / "points.csv"
+        return self.points_table_for(None)
+
+    def points_table_for(self, variant: str | None = None) -> Path:
+        return self.results_folder(variant) / "points.csv"
 
     @property
     def friction_law(self) -> Path:

@@ -40,7 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from physics.errors import DomainError, StepLimitError
 from physics.frictionlaws import ConstantFriction, FrictionLaw
 from physics.grid import piecewise_linear_cell_averages, uniform_spacing
-from physics.measures import fit_line, fit_parabola, parabola_distance, second_moment_width
+from physics.linefit import fit_line
+from physics.measures import fit_parabola, parabola_distance, second_moment_width
 from physics.theory import spreading_coefficient_m_s
 
 __all__ = [

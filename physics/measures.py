@@ -16,8 +16,12 @@ and used by the continuum model, the DEM pipeline and measured profiles alike.
   for the parabola ``S = 2 H W / 3``. :class:`ParabolaFit` reports the residuals relative to ``H`` in
   the centre (``|x - x_c| < W/4``) and at the edges (``W/4 <= |x - x_c| < W/2``), which the paper
   found below 4% and about 10%.
-* The W^3 line (:func:`fit_line`): least squares with R^2 and two standard errors of the slope, the
-  ordinary one and a moving-block bootstrap that is honest about correlated frames.
+* The profile's deviation from the parabola (:func:`parabola_deviation`): the rms gap, relative to
+  ``H``, between the profile and the parabola of its own section, centre and width over the central
+  part, measured on a smooth (Legendre) projection of the gap with the noise's share taken off, so
+  that the binning noise of a DEM profile does not count as a deviation.
+
+The W^3 line and its errors are :mod:`physics.linefit`.
 """
 from __future__ import annotations
 
@@ -29,9 +33,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from physics.grid import cell_edges, uniform_spacing
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CENTRAL_FRACTION", "PARABOLA_FLATNESS", "LineFit",
-           "ParabolaFit", "block_length_for", "fit_line", "fit_parabola", "parabola_distance", "parabola_profile",
-           "profile_moments", "second_moment_width", "shape_deviation", "width_from_variance"]
+__all__ = ["CENTRAL_FRACTION", "DEVIATION_DEGREE", "PARABOLA_FLATNESS", "ParabolaFit", "fit_parabola",
+           "parabola_deviation", "parabola_distance", "parabola_profile", "profile_moments", "second_moment_width",
+           "shape_deviation", "width_from_variance"]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,8 +43,8 @@ FloatArray = NDArray[np.float64]
 PARABOLA_FLATNESS = 15.0 / 7.0
 #: The polynomial is fitted where |x - x_cm| < this fraction of W/2 (W from the second moment).
 CENTRAL_FRACTION = 0.8
-BOOTSTRAP_RESAMPLES = 2000
-BOOTSTRAP_SEED = 15485863
+#: Highest Legendre degree of the smooth part of a profile's gap to the parabola (:func:`parabola_deviation`).
+DEVIATION_DEGREE = 6
 
 
 def _scalar_if_0d(values: FloatArray) -> FloatArray | float:
@@ -282,92 +286,57 @@ def fit_parabola(x_m: ArrayLike, h_m: ArrayLike, central_fraction: float = CENTR
                        coefficients=(float(c0), float(c1), float(c2)), ok=True)
 
 
-# --- the W^3 line ----------------------------------------------------------------------------------
+def parabola_deviation(x_m: ArrayLike, h_m: ArrayLike, width_m: float, section_m2: float, centre_m: float,
+                       central_fraction: float = CENTRAL_FRACTION, degree: int = DEVIATION_DEGREE) -> float:
+    """How far a profile is from the parabola of Eq. (6) with its own section, centre and width: an rms, relative to H.
 
-@dataclass(frozen=True)
-class LineFit:
-    """``y = slope * t + intercept`` with R^2 and two standard errors of the slope (units of y/t)."""
+    The gap ``r = (h - p)/H`` between the profile and the parabola ``p`` of section ``S``, centre
+    ``x_c`` and second-moment width ``W`` (as exact cell averages, ``H`` its apex) is taken over the
+    central part ``|x - x_c| < central_fraction * W/2``. Its smooth part is the least-squares
+    Legendre series of degree ``degree`` in ``u = 2(x - x_c)/(central_fraction W)``; the binning noise
+    of a DEM profile (about 4% of H per 2 d bin, frozen in the packing) lives at the bin scale and
+    leaves through the residual. The result is the rms of the smooth part with the noise's expected
+    share taken off: ``sqrt(max(0, mean(s^2) - sigma^2 (degree + 1)/m))``, ``sigma^2`` the residual
+    variance and ``m`` the number of samples, which is unbiased for white noise.
 
-    slope: float
-    intercept: float
-    r2: float
-    slope_stderr_ols: float
-    slope_stderr_bootstrap: float
-    block_length: int
-    n_points: int
-
-    @property
-    def slope_stderr(self) -> float:
-        """The larger of the block-bootstrap and least-squares errors."""
-        values = [v for v in (self.slope_stderr_ols, self.slope_stderr_bootstrap) if math.isfinite(v)]
-        return max(values) if values else math.nan
-
-
-def _ols(t: FloatArray, y: FloatArray) -> tuple[float, float, float, float]:
-    """slope, intercept, R^2 and the least-squares standard error of the slope."""
-    n = t.size
-    tm, ym = t.mean(), y.mean()
-    stt = float(((t - tm) ** 2).sum())
-    if n < 2 or stt == 0:
-        return math.nan, math.nan, math.nan, math.nan
-    slope = float(((t - tm) * (y - ym)).sum() / stt)
-    intercept = float(ym - slope * tm)
-    residual = y - (slope * t + intercept)
-    syy = float(((y - ym) ** 2).sum())
-    r2 = 1.0 - float((residual**2).sum()) / syy if syy > 0 else math.nan
-    se = math.sqrt(float((residual**2).sum()) / (n - 2) / stt) if n > 2 else math.nan
-    return slope, intercept, r2, se
-
-
-def block_length_for(residual: ArrayLike) -> int:
-    """Moving-block length for a series with these residuals (frames).
-
-    From the lag-1 autocorrelation ``rho`` (clipped to [0, 0.95]), the AR(1) rule
-    ``L = (3n/2)^(1/3) (2 rho / (1 - rho^2))^(2/3)``, at least 2 and at most n/3.
-    """
-    e = np.asarray(residual, dtype=float)
-    n = e.size
-    if n < 6:
-        return 1
-    e = e - e.mean()
-    denominator = float((e * e).sum())
-    rho = float((e[1:] * e[:-1]).sum() / denominator) if denominator > 0 else 0.0
-    rho = min(max(rho, 0.0), 0.95)
-    length = (1.5 * n) ** (1 / 3) * (2 * rho / (1 - rho * rho)) ** (2 / 3) if rho > 0 else 1.0
-    return int(min(max(2, math.ceil(length)), max(2, n // 3)))
-
-
-def fit_line(t_s: ArrayLike, y: ArrayLike, block_length: int | None = None,
-             resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> LineFit:
-    """Least-squares line with a moving-block bootstrap error of its slope.
+    For the continuum model's releases (:mod:`physics.continuum`) a deviation of 2% is where the
+    largest gap anywhere (:func:`parabola_distance`) falls to 5%: at 1.38 tau for the box release
+    (rectangle) and 0.40 tau for a roof, tau = L^3/(72 S U).
 
     Parameters
     ----------
-    t_s, y : array_like
-        Times (s) and values (any unit), in time order.
-    block_length : int, optional
-        Frames per block; from :func:`block_length_for` by default.
-    resamples : int
-        Bootstrap resamples; 0 for the least-squares line alone (its bootstrap error is then NaN).
-    seed : int
-        Seed of the resampling (results are reproducible).
+    x_m, h_m : array_like
+        Profile samples: evenly spaced positions (m) and heights (m).
+    width_m, section_m2, centre_m : float
+        ``W`` (m), ``S`` (m^2) and ``x_c`` (m) of the reference parabola, e.g. the second-moment width,
+        ``sum(h) dx`` and the centre of mass.
+    central_fraction : float
+        The part of the width compared (the paper's central part; the polynomial fit's window).
+    degree : int
+        Legendre degree of the smooth part (6 resolves the box release's gap from 0.3 tau on).
+
+    Returns
+    -------
+    float
+        The deviation (dimensionless); NaN for a profile with fewer than ``degree + 5`` samples
+        in the central part or a parabola that is not a finite hump.
     """
-    t = np.asarray(t_s, dtype=float)
-    v = np.asarray(y, dtype=float)
-    slope, intercept, r2, se_ols = _ols(t, v)
-    n = t.size
-    if not math.isfinite(slope) or n < 4 or resamples < 1:
-        return LineFit(slope, intercept, r2, se_ols, math.nan, 0, n)
-    length = block_length or block_length_for(v - (slope * t + intercept))
-    n_blocks = math.ceil(n / length)
-    starts_max = n - length + 1
-    rng = np.random.default_rng(seed)
-    starts = rng.integers(0, starts_max, size=(resamples, n_blocks))
-    index = (starts[:, :, None] + np.arange(length)[None, None, :]).reshape(resamples, -1)[:, :n]
-    tb, yb = t[index], v[index]
-    tm, ym = tb.mean(axis=1, keepdims=True), yb.mean(axis=1, keepdims=True)
-    stt = ((tb - tm) ** 2).sum(axis=1)
-    good = stt > 0
-    slopes = ((tb - tm) * (yb - ym)).sum(axis=1)[good] / stt[good]
-    se_boot = float(np.std(slopes, ddof=1)) if slopes.size > 10 else math.nan
-    return LineFit(slope, intercept, r2, se_ols, se_boot, length, n)
+    x = np.asarray(x_m, dtype=float)
+    h = np.asarray(h_m, dtype=float)
+    if not (width_m > 0 and section_m2 > 0 and math.isfinite(centre_m)) or x.size < 2:
+        return math.nan
+    reference = parabola_profile(x, width_m, section_m2, centre_m, cell_averages=True)
+    apex = float(reference.max())
+    u = 2.0 * (x - centre_m) / (central_fraction * width_m)
+    inside = np.abs(u) < 1.0
+    m = int(inside.sum())
+    terms = degree + 1
+    if not apex > 0 or m < terms + 4 or not np.all(np.isfinite(h[inside])):
+        return math.nan
+    gap = (h[inside] - reference[inside]) / apex
+    basis = np.polynomial.legendre.legvander(u[inside], degree)
+    coefficients, *_ = np.linalg.lstsq(basis, gap, rcond=None)
+    smooth = basis @ coefficients
+    noise_variance = float(((gap - smooth) ** 2).sum()) / (m - terms)
+    mean_square = float(np.mean(smooth**2)) - noise_variance * terms / m
+    return math.sqrt(max(mean_square, 0.0))

@@ -29,6 +29,7 @@ from postprocess.lawfigures import (ConditionPoints, DeepPoint, ZetaSeries, plot
                                     plot_mu_inf_against_i, plot_zeta)
 from postprocess.lawfit import PAPER
 from postprocess.spreadfigures import RescaledProfiles, SpreadingSeries, plot_rescaled_profiles, plot_spreading
+from postprocess.spreading import USABLE_FLAGS
 
 FIGURES = ("fig2ab", "fig2c", "fig3a", "fig3b", "fig3c", "fig3d")
 CAPTIONS = {
@@ -52,7 +53,8 @@ PROFILE_FRAMES = 8
 
 
 def _ok_runs(table: pd.DataFrame) -> pd.DataFrame:
-    return table[table["flag"] == "ok"]
+    """The runs with a mu_eff: ok, or with a caveat that keeps it (not_linear, compacting)."""
+    return table[table["flag"].isin(USABLE_FLAGS)]
 
 
 def _amplitude_colours(table: pd.DataFrame) -> dict[float, str]:

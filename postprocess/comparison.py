@@ -16,6 +16,7 @@ import pandas as pd
 
 from physics.frictionlaws import deep_layer_friction
 from postprocess.lawfit import PAPER
+from postprocess.spreading import USABLE_FLAGS
 
 #: Agreement within this many standard errors.
 SIGMAS = 2.0
@@ -152,6 +153,6 @@ def _basal(ok: pd.DataFrame) -> list[Finding]:
 
 def compare(table: pd.DataFrame, law: dict[str, Any], contact_friction: float | None) -> list[Finding]:
     """Every finding, in the order of the paper."""
-    ok = table[table["flag"] == "ok"] if "flag" in table else table
+    ok = table[table["flag"].isin(USABLE_FLAGS)] if "flag" in table else table  # the runs with a mu_eff
     return [_profiles(ok), _friction_level(ok, contact_friction), *_basal(ok), _thin_layers(law),
             *_height_law(law), *_deep_layers(law)]

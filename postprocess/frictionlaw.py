@@ -26,6 +26,7 @@ from physics.theory import gamma, inertial_number
 from postprocess.lawfit import (LEVEL_MEANING, PAPER, HeightLaw, RunWindows, fit_height_law_across,
                                 independent_windows)
 from postprocess.lawparts import DeepParabola, ZetaPoints, equation_10, fit_deep_parabola, zeta_points
+from postprocess.spreading import USABLE_FLAGS
 
 WINDOW_COLUMNS = ["run_id", "condition", "t_s", "height_m", "height_d", "mu", "mu_stderr", "zeta", "zeta_stderr"]
 
@@ -79,7 +80,7 @@ def law_inputs(layout: CampaignLayout, table: pd.DataFrame) -> tuple[list[RunWin
     members: dict[str, list[str]] = {}
     for row in table.itertuples():
         run_id = str(row.run_id)
-        if row.flag != "ok":
+        if row.flag not in USABLE_FLAGS:  # not_linear runs stay: a mu drifting with H is what the law fits
             excluded[run_id] = f"flag {row.flag}: {row.reason}"
             continue
         path = layout.results_for_run(run_id).spreading

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from physics.frictionlaws import MU_0, N_GRAINS
-from physics.measures import fit_line
+from physics.linefit import fit_line
 from physics.theory import dmu_dslope, mu_from_slope
 from postprocess import lawgls
 from postprocess.framenoise import FrameNoise, FrameWindows, estimate_frame_noise, window_covariance

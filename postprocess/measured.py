@@ -2,7 +2,10 @@
 
 Each time ``t_s`` holds one profile sampled on evenly spaced ``x_m`` (any number of samples,
 noise allowed). Per profile: the section ``S = sum h dx``, the paper's polynomial fit (``W``,
-``H``, residuals) and the flatness of the profile inside the fitted support (for the transient).
+``H``, residuals), the flatness, and the profile's deviation from the parabola
+(:func:`physics.measures.parabola_deviation`, which decides the transient) with the section, centre
+and second-moment width of the profile inside ``FLATNESS_WINDOW`` times the fitted support, so that
+noise far from the droplet does not count.
 The width used in the W^3 law is the polynomial's: a laser profile carries noise far from the
 droplet, which the second moment would weigh with ``x^2``.
 
@@ -23,14 +26,15 @@ import pandas as pd
 
 from campaign.errors import ReadError
 from physics.frictionlaws import HeightLawFit, fit_height_law
-from physics.measures import ParabolaFit, fit_parabola, profile_moments, shape_deviation
+from physics.measures import (ParabolaFit, fit_parabola, parabola_deviation, profile_moments, shape_deviation,
+                              width_from_variance)
 from postprocess.lawfit import HeightLaw, RunWindows, fit_height_law_across, independent_windows
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 COLUMNS = ("t_s", "x_m", "h_m")
 #: Fewest samples of one profile.
 MIN_SAMPLES = 8
-#: The flatness is measured where |x - x_c| < this fraction of the fitted W/2 ...
+#: The flatness and the deviation are measured where |x - x_c| < this fraction of the fitted W/2.
 FLATNESS_WINDOW = 1.1
 
 
@@ -77,6 +81,7 @@ class ProfileSeries:
     section_m2: np.ndarray
     fits: list[ParabolaFit]
     shape_deviation: np.ndarray
+    profile_deviation: np.ndarray
 
     @property
     def width_fit_m(self) -> np.ndarray:
@@ -93,22 +98,25 @@ class ProfileSeries:
 
 def fit_profiles(table: pd.DataFrame) -> ProfileSeries:
     """Section, polynomial fit and shape deviation of each profile of a ``t_s, x_m, h_m`` table."""
-    times, sections, fits, deviations = [], [], [], []
+    times, sections, fits, deviations, gaps = [], [], [], [], []
     for t, group in table.groupby("t_s", sort=True):
         x = group["x_m"].to_numpy()
         h = group["h_m"].to_numpy()
         dx = float(np.median(np.diff(x))) if x.size > 1 else math.nan
         fit = fit_parabola(x, h)
-        deviation = math.nan
+        deviation = gap = math.nan
         if fit.ok:
             window = np.abs(x - fit.centre_m) < FLATNESS_WINDOW * fit.width_m / 2
-            _, variance, fourth = profile_moments(x[window], h[window])
+            centre, variance, fourth = profile_moments(x[window], h[window])
             deviation = shape_deviation(variance, fourth)
+            gap = parabola_deviation(x, h, float(width_from_variance(variance)), float(h[window].sum() * dx),
+                                     float(centre))
         times.append(float(t))
         sections.append(float(h.sum() * dx))
         fits.append(fit)
         deviations.append(deviation)
-    return ProfileSeries(np.array(times), np.array(sections), fits, np.array(deviations))
+        gaps.append(gap)
+    return ProfileSeries(np.array(times), np.array(sections), fits, np.array(deviations), np.array(gaps))
 
 
 @dataclass(frozen=True)
@@ -134,9 +142,9 @@ def analyse_measured(table: pd.DataFrame, amplitude_m: float, frequency_hz: floa
         ``d`` (m), for the height law.
     """
     series = fit_profiles(table)
-    section = float(np.nanmedian(series.section_m2))
-    result = analyse_spreading(series.t_s, series.width_fit_m, series.height_m, series.shape_deviation, section,
-                               amplitude_m, frequency_hz, section_series_m2=series.section_m2)
+    result = analyse_spreading(series.t_s, series.width_fit_m, series.height_m, series.profile_deviation,
+                               series.section_m2, amplitude_m, frequency_hz, width_fit_m=series.width_fit_m)
+    section = result.section_m2
     held = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m)
     fitted = series.t_s >= result.transient_end_s if math.isfinite(result.transient_end_s) else series.t_s < 0
     windows = independent_windows(series.t_s[fitted], series.width_fit_m[fitted], series.height_m[fitted], section,

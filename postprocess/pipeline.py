@@ -1,22 +1,20 @@
-"""``postprocess DIR``: from a campaign's dumps to per-run spreading laws and a table of mu_eff.
+"""``postprocess DIR``: from a campaign's dumps to per-run spreading laws, a table of mu_eff and of points.
 
 For every run whose state is ``done`` (``campaign.state``; with ``include_unfinished`` any run with
 dumps), in manifest order:
 
-1. frames in time order (:func:`postprocess.dumps.iter_frames`, columns ``type x z radius``),
-   grains of type 1 only;
-2. the packing fraction of the layer's core on the first frame (:func:`physics.grains.core_packing_fraction`),
-   used for every frame so that ``S(t) = V / (L_y phi)`` changes only if grains are lost; each
-   frame's own core value is reported beside it;
-3. per frame the second-moment width and flatness from the grains, h(x) in bins of
-   ``bin_width_d`` diameters, the parabola fit (width, H, residuals) and its ``S = 2HW/3``, checked
-   against ``S(t)`` from the grains (``section_fit_ratio`` in runs.csv: median over the fitted frames);
-4. the spreading law, mu_eff and the local mu(H) (:func:`postprocess.spreading.analyse_spreading`).
+1. per-frame measures (:func:`postprocess.frames.measure_frames`): W from the grains, h(x) and the
+   parabola fit, the profile's deviation from the parabola, the core packing phi(t) and
+   ``S(t) = V(t) / (L_y phi(t))``;
+2. the spreading law, mu_eff with its error, drift and systematic shifts, and the local mu(H)
+   (:func:`postprocess.spreading.analyse_spreading`), with ``S`` of the fitted frames.
 
 Outputs, each written atomically: ``results/<run_id>/spreading.csv``, ``local_friction.csv``,
 ``profiles.csv`` (``t_s, x_m, h_m``: the format ``postprocess profiles`` reads) and ``summary.json``
-(the run's row of ``results/runs.csv`` plus details and the dumps' fingerprint). A run whose dumps,
-run.json and options have the same fingerprint as last time is not read again.
+(the run's row of ``results/runs.csv`` plus details and the dumps' fingerprint); then
+``results/runs.csv`` (one row per run, columns in docs/results.md) and ``results/points.csv`` (the seed
+replicates of each driving point combined, :mod:`postprocess.points`). A run whose dumps, run.json
+and options have the same fingerprint as last time is not read again.
 
 ``results/runs.csv`` holds every done run, those that a re-plan left out of the grid too (``in_grid``
 False). Options other than the defaults (``--every 4``, ``--bin-width-d 3``) write to
@@ -30,9 +28,8 @@ import hashlib
 import json
 import math
 import sys
-import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,25 +42,23 @@ from campaign.layout import CampaignLayout, ResultPaths, RunPaths
 from campaign.parameters import BY_KEY
 from campaign.state import DAMAGED, DONE, read_state
 from physics.errors import DomainError
-from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, height_profile, section_from_grains,
-                            volume_moments)
-from physics.measures import fit_parabola, shape_deviation, width_from_variance
+from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
-from postprocess.dumps import TruncatedFrameWarning, iter_frames
+from postprocess.frames import DamagedDump, FrameTable, measure_frames
+from postprocess.points import combine_points
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 3
-GRAIN_TYPE = 1
-DUMP_COLUMNS = ["type", "x", "z", "radius"]
-RUN_COLUMNS = ["run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "w3_slope_m3_s",
-               "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason", "packing_fraction",
-               "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s", "residual_centre",
-               "residual_edge", "section_drift", "section_fit_ratio", "planned_section_m2", "in_grid",
+ANALYSIS_VERSION = 4
+#: The columns of results/runs.csv, in order (docs/results.md says what each means).
+RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
+               "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",
+               "mu_drift", "mu_drift_stderr", "mu_sys_section", "mu_sys_width", "mu_sys_start", "w3_slope_change",
+               "w3_slope_change_sigmas", "stderr_source", "packing_fraction", "packing_fraction_start",
+               "packing_source", "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s",
+               "profile_deviation", "residual_centre", "residual_edge", "section_drift", "volume_drift",
+               "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
                "height_start_m", "height_end_m"]
-SPREADING_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step",
-                     "section_fit_m2",
-                     "residual_centre", "residual_edge", "shape_deviation", "packing_fraction", "n_grains", "in_fit"]
 
 Progress = Callable[[str], None]
 #: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.parameters.
@@ -107,105 +102,11 @@ def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) ->
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
-class DamagedDump(ReadError):
-    """A dump that LIGGGHTS cannot have written (a non-finite number, a grain outside the box, a step twice)."""
-
-
 def options_variant(bin_width_d: float, every: int) -> str | None:
     """The name of the results folder of non-default options (``every4_bin3d``), or None for the defaults."""
     parts = ([f"every{every}"] if every != 1 else []) + \
         ([f"bin{bin_width_d:g}d"] if bin_width_d != BIN_WIDTH_DIAMETERS else [])
     return "_".join(parts) or None
-
-
-def check_grains(frame_path: Path, step: int, columns: dict[str, np.ndarray], domain_m: dict[str, float] | None,
-                 diameter_m: float) -> None:
-    """Raise :class:`DamagedDump` unless every grain has finite ``x, z`` and a positive radius, inside the
-    simulation box of run.json (``derived.domain_m``) within one grain diameter.
-
-    LIGGGHTS writes neither NaN nor a grain beyond a fixed boundary (it drops a grain that leaves one, and the
-    run then fails as grains_lost), so such a frame was damaged after the run: one grain 1 m away would make
-    W ten times larger.
-    """
-    where = f"dump {frame_path} step {step}"
-    again = "the dump is damaged: run the run again (campaign run DIR --rerun RUN_ID) or restore the file"
-    for name, values in columns.items():
-        bad = ~np.isfinite(values) if name != "radius" else ~(np.isfinite(values) & (values > 0))
-        if bad.any():
-            first = int(np.flatnonzero(bad)[0])
-            raise DamagedDump(f"{where}: {int(bad.sum())} grain(s) with {name} = {values[first]!r} (first at atom "
-                              f"line {first + 1}); LIGGGHTS never writes that for a grain it integrates: {again}")
-    if not domain_m:
-        return
-    for name, lo, hi in (("x", "xlo", "xhi"), ("z", "zlo", None)):
-        values = columns[name]
-        low = float(domain_m[lo]) - diameter_m
-        high = float(domain_m[hi]) + diameter_m if hi else math.inf
-        out = (values < low) | (values > high)
-        if out.any():
-            first = int(np.flatnonzero(out)[0])
-            span = f"{name} from {low:.4g} to {high:.4g} m" if hi else f"{name} above {low:.4g} m"
-            raise DamagedDump(f"{where}: {int(out.sum())} grain(s) outside the simulation box (first: {name} = "
-                              f"{values[first]:.6g} m at atom line {first + 1}; the box holds {span}, run.json "
-                              f"derived.domain_m); LIGGGHTS drops a grain that leaves it: {again}")
-
-
-@dataclass
-class FrameTable:
-    """Per-frame results of one run, and the profiles."""
-
-    rows: list[dict[str, float]] = field(default_factory=list)
-    profiles: list[pd.DataFrame] = field(default_factory=list)
-    packing_fraction: float = math.nan
-    packing_note: str = ""
-
-
-def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any],
-                   bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
-                   progress: Progress | None = None) -> FrameTable:
-    """Steps 1-3 for one run's dump files (see the module docstring)."""
-    slice_width = float(si["slice_width_m"])
-    diameter = float(si["grain_diameter_m"])
-    domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
-    table = FrameTable()
-    last: tuple[int, Path] | None = None
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TruncatedFrameWarning)
-        for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
-                                 time_origin_step=int(derived["shake_start_step"]), every=every):
-            if last is not None and frame.timestep <= last[0]:
-                raise DamagedDump(f"dump step {frame.timestep} of {frame.path} comes after step {last[0]} of "
-                                  f"{last[1]}: frames must follow each other in time, once each; keep one file per "
-                                  f"step (a .txt and a .txt.gz of the same step are two copies)")
-            last = (frame.timestep, frame.path)
-            grains = frame.data[frame.data["type"] == GRAIN_TYPE]
-            x, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "z", "radius"))
-            check_grains(frame.path, frame.timestep, {"x": x, "z": z, "radius": r}, domain, diameter)
-            phi_here = core_packing_fraction(x, z, r, slice_width, diameter)
-            if not table.rows:
-                table.packing_fraction = phi_here
-                if not math.isfinite(phi_here):
-                    table.packing_fraction = float(si.get("packing_fraction", 0.6))
-                    table.packing_note = ("the layer is too thin for a core: the planned packing fraction "
-                                          f"{table.packing_fraction:g} is used")
-            _, variance, fourth = volume_moments(x, r)
-            profile = height_profile(x, r, slice_width, table.packing_fraction, bin_width_d * diameter)
-            fit = fit_parabola(profile.x_m, profile.h_m)
-            table.rows.append({
-                "t_s": frame.time_s, "step": frame.timestep, "width_m": width_from_variance(variance),
-                "width_fit_m": fit.width_m, "height_m": fit.height_m,
-                "section_m2": section_from_grains(r, slice_width, table.packing_fraction),
-                "section_fit_m2": fit.section_m2,
-                "residual_rms": fit.residual_rms, "residual_centre": fit.residual_centre,
-                "residual_edge": fit.residual_edge, "shape_deviation": shape_deviation(variance, fourth),
-                "packing_fraction": phi_here, "n_grains": int(x.size)})
-            table.profiles.append(pd.DataFrame({"t_s": frame.time_s, "x_m": profile.x_m, "h_m": profile.h_m}))
-            if progress is not None:
-                progress(f"frame {len(table.rows)} (step {frame.timestep})")
-    for warning in caught:
-        if progress is not None:
-            progress(f"warning: {warning.message}")
-    return table
 
 
 def _median(values: pd.Series) -> float:
@@ -214,15 +115,32 @@ def _median(values: pd.Series) -> float:
 
 
 def analyse_run(table: FrameTable, si: dict[str, Any]) -> tuple[SpreadingResult, pd.DataFrame]:
-    """Step 4 on the per-frame results: the spreading law and the spreading.csv table."""
-    frames = pd.DataFrame(table.rows, columns=[c for c in SPREADING_COLUMNS if c != "in_fit"])
-    section = _median(frames["section_m2"]) if len(frames) else math.nan
-    result = analyse_spreading(frames["t_s"], frames["width_m"], frames["height_m"], frames["shape_deviation"],
-                               section, float(si["amplitude_m"]), float(si["frequency_hz"]),
-                               section_series_m2=frames["section_m2"])
+    """The spreading law of one run and its spreading.csv table (the frames, with ``in_fit``)."""
+    frames = table.frames.copy()
+    result = analyse_spreading(frames["t_s"], frames["width_m"], frames["height_m"], frames["profile_deviation"],
+                               frames["section_m2"], float(si["amplitude_m"]), float(si["frequency_hz"]),
+                               width_fit_m=frames["width_fit_m"], grain_volume_m3=frames["grain_volume_m3"],
+                               packing_fraction=frames["packing_fraction_core"],
+                               frames_per_period=int(si.get("frames_per_period", 1)), noise="integrated")
     start = result.transient_end_s
     frames["in_fit"] = frames["t_s"] >= start if math.isfinite(start) else False
     return result, frames
+
+
+def result_columns(result: SpreadingResult) -> dict[str, Any]:
+    """The columns of runs.csv that come from the spreading analysis alone (DEM runs and measured profiles)."""
+    change = result.change
+    return {"w3_slope_m3_s": result.w3_slope_m3_s, "w3_slope_stderr": result.w3_slope_stderr,
+            "fit_r2": result.line.r2, "mu_eff": result.mu_eff, "mu_eff_stderr": result.mu_eff_stderr,
+            "flag": result.flag, "reason": result.reason, "mu_drift": result.mu_drift,
+            "mu_drift_stderr": result.mu_drift_stderr, "mu_sys_section": result.systematics.section,
+            "mu_sys_width": result.systematics.width, "mu_sys_start": result.systematics.start,
+            "w3_slope_change": change.difference / result.line.slope if result.line.slope else math.nan,
+            "w3_slope_change_sigmas": change.sigmas, "stderr_source": result.line.stderr_source,
+            "n_frames": result.n_frames, "n_frames_fitted": result.n_frames_fitted,
+            "transient_end_s": result.transient_end_s, "profile_deviation": result.profile_deviation,
+            "section_m2": result.section_m2, "section_start_m2": result.section_start_m2,
+            "section_drift": result.section_drift}
 
 
 def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: SpreadingResult,
@@ -230,21 +148,41 @@ def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: Spreadin
     """The run's row of runs.csv."""
     a, f, d = float(si["amplitude_m"]), float(si["frequency_hz"]), float(si["grain_diameter_m"])
     fitted = frames[frames["in_fit"]] if len(frames) else frames
-    return {"run_id": run_id, "amplitude_m": a, "frequency_hz": f,
-            "section_m2": _median(frames["section_m2"]) if len(frames) else math.nan,
-            "gamma": float(gamma(a, f)), "inertial_number": float(inertial_number(a, f, d)),
-            "w3_slope_m3_s": result.w3_slope_m3_s, "w3_slope_stderr": result.w3_slope_stderr,
-            "fit_r2": result.line.r2, "mu_eff": result.mu_eff, "mu_eff_stderr": result.mu_eff_stderr,
-            "flag": result.flag, "reason": result.reason, "packing_fraction": table.packing_fraction,
-            "grain_diameter_m": d, "n_frames": result.n_frames, "n_frames_fitted": result.n_frames_fitted,
-            "transient_end_s": result.transient_end_s,
-            "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
-            "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
-            "section_drift": result.section_drift,
-            "section_fit_ratio": _median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
-            "planned_section_m2": float(si.get("section_m2", math.nan)),
-            "height_start_m": float(fitted["height_m"].iloc[0]) if len(fitted) else math.nan,
-            "height_end_m": float(fitted["height_m"].iloc[-1]) if len(fitted) else math.nan}
+    row = {"run_id": run_id, "seed": si.get("seed"), "amplitude_m": a, "frequency_hz": f,
+           "gamma": float(gamma(a, f)), "inertial_number": float(inertial_number(a, f, d)),
+           "grain_diameter_m": d, "planned_section_m2": float(si.get("section_m2", math.nan))}
+    row.update(result_columns(result))
+    row.update({
+        "packing_fraction": _median(fitted["packing_fraction"]) if len(fitted) else math.nan,
+        "packing_fraction_start": float(frames["packing_fraction"].iloc[0]) if len(frames) else math.nan,
+        "packing_source": table.packing_source(frames["in_fit"]) if len(frames) else "",
+        "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
+        "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
+        "volume_drift": result.volume_drift, "packing_drift": result.packing_drift,
+        "section_fit_ratio": _median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
+        "height_start_m": float(fitted["height_m"].iloc[0]) if len(fitted) else math.nan,
+        "height_end_m": float(fitted["height_m"].iloc[-1]) if len(fitted) else math.nan})
+    return row
+
+
+#: What ``packing_source`` means, in summary.json's details.
+PACKING_NOTES = {
+    "fitted_frames": "phi(t) from the core of the fitted frames",
+    "other_frames": ("the layer is too thin for a core (about 3.5 d) in the fitted frames: phi(t) is that of "
+                     "the nearest frames thick enough for one"),
+    "planned": "the layer is never thick enough for a core: the planned packing_fraction is used",
+}
+
+
+def line_details(result: SpreadingResult) -> dict[str, Any]:
+    """The W^3 line's error estimates and curvature test, for summary.json."""
+    line, change = result.line, result.change
+    return {"w3_slope_stderr_ols": line.slope_stderr_ols, "w3_slope_stderr_ar1": line.slope_stderr_ar1,
+            "w3_slope_stderr_bootstrap": line.slope_stderr_bootstrap,
+            "w3_slope_stderr_windows": line.slope_stderr_windows, "noise": line.noise,
+            "block_length_frames": line.block_length, "n_windows": line.n_windows,
+            "w3_slope_first_third": change.slope_first, "w3_slope_last_third": change.slope_last,
+            "w3_slope_change_stderr": change.stderr_difference, "w0_m": result.w0_m}
 
 
 def _jsonable(value: Any) -> Any:
@@ -343,11 +281,10 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
         columns=["t_s", "x_m", "h_m"])
     write_csv(results.profiles, profiles)
-    details = {"packing_note": table.packing_note, "block_length_frames": result.line.block_length,
-               "w3_slope_stderr_ols": result.line.slope_stderr_ols,
-               "w3_slope_stderr_bootstrap": result.line.slope_stderr_bootstrap, "w0_m": result.w0_m,
-               "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
-               "analysis_version": ANALYSIS_VERSION}
+    details = line_details(result)
+    details.update({"packing_note": PACKING_NOTES.get(row["packing_source"], ""),
+                    "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
+                    "analysis_version": ANALYSIS_VERSION})
     atomic.write_json(summary_path, _jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
     return _jsonable(row), True
 
@@ -366,6 +303,19 @@ class CampaignResult:
     variant: str | None = None
 
 
+def _point_records(layout: CampaignLayout, table: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """run id -> run.json's ``si`` for the rows whose run.json can be read (the others join no point)."""
+    records: dict[str, dict[str, Any]] = {}
+    for run_id in table["run_id"]:
+        try:
+            si = layout.run(run_id).read_run_json().get("si")
+        except (LayoutError, OSError, ValueError):
+            continue
+        if isinstance(si, dict):
+            records[run_id] = si
+    return records
+
+
 def _plain_progress(message: str) -> None:
     print(message, file=sys.stdout, flush=True)
 
@@ -373,7 +323,7 @@ def _plain_progress(message: str) -> None:
 def process_campaign(directory: Path, *, include_unfinished: bool = False, force: bool = False,
                      bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                      progress: Progress | None = _plain_progress) -> CampaignResult:
-    """Process every finished run of the campaign in ``directory`` and write results/runs.csv.
+    """Process every finished run of the campaign in ``directory``; write results/runs.csv and results/points.csv.
 
     Raises :class:`SpecError` for bad ``bin_width_d`` or ``every`` (see :func:`check_frame_options`)
     before anything is read.
@@ -422,6 +372,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     table = pd.DataFrame(rows, columns=RUN_COLUMNS)
     table_path = layout.results_table_for(variant)
     write_csv(table_path, table)
+    write_csv(layout.points_table_for(variant), combine_points(table, _point_records(layout, table)))
     if progress is not None and skipped:
         progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
     return CampaignResult(table, processed, reused, skipped, table_path, variant)
@@ -442,25 +393,20 @@ def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, ou
         "height_m": series.height_m, "section_m2": series.section_m2, "residual_rms": series.residual_rms,
         "residual_centre": [f.residual_centre for f in series.fits],
         "residual_edge": [f.residual_edge for f in series.fits], "shape_deviation": series.shape_deviation,
+        "profile_deviation": series.profile_deviation,
         "in_fit": series.t_s >= start if math.isfinite(start) else np.zeros(series.t_s.size, bool)})
     out = Path(out)
     write_spreading_outputs(out, frames, result)
     fitted = frames[frames["in_fit"]]
     summary = {"source": str(csv_path), "amplitude_m": amplitude_m, "frequency_hz": frequency_hz,
-               "grain_diameter_m": grain_diameter_m, "section_m2": measured.section_m2,
-               "gamma": float(gamma(amplitude_m, frequency_hz)),
-               "inertial_number": float(inertial_number(amplitude_m, frequency_hz, grain_diameter_m)),
-               "w3_slope_m3_s": result.w3_slope_m3_s, "w3_slope_stderr": result.w3_slope_stderr,
-               "w3_slope_stderr_ols": result.line.slope_stderr_ols,
-               "w3_slope_stderr_bootstrap": result.line.slope_stderr_bootstrap,
-               "block_length_frames": result.line.block_length, "fit_r2": result.line.r2,
-               "mu_eff": result.mu_eff, "mu_eff_stderr": result.mu_eff_stderr, "flag": result.flag,
-               "reason": result.reason, "n_frames": result.n_frames, "n_frames_fitted": result.n_frames_fitted,
-               "transient_end_s": result.transient_end_s, "section_drift": result.section_drift,
-               "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
-               "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
-               "height_law": measured.height_law.as_dict(), "law": law_summary(measured.law),
-               "analysis_version": ANALYSIS_VERSION}
+               "grain_diameter_m": grain_diameter_m, "gamma": float(gamma(amplitude_m, frequency_hz)),
+               "inertial_number": float(inertial_number(amplitude_m, frequency_hz, grain_diameter_m))}
+    summary.update(result_columns(result))
+    summary.update(line_details(result))
+    summary.update({"residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
+                    "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
+                    "height_law": measured.height_law.as_dict(), "law": law_summary(measured.law),
+                    "analysis_version": ANALYSIS_VERSION})
     summary = _jsonable(summary)
     atomic.write_json(ResultPaths(out).summary, summary)
     return summary

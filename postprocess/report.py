@@ -36,6 +36,7 @@ from postprocess.campaignfigures import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
 from postprocess.frictionlaw import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
+from postprocess.spreading import USABLE_FLAGS
 
 Progress = Callable[[str], None]
 LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "polars", "meshio", "pyvista")
@@ -94,7 +95,7 @@ def points_table(layout: CampaignLayout, table: pd.DataFrame) -> tuple[pd.DataFr
     group = [f"{c}__plan" for c in keys]
     rows = []
     for _, runs in merged.groupby(group, sort=False, dropna=False):
-        ok = runs[runs["flag"] == "ok"]["mu_eff"]
+        ok = runs[runs["flag"].isin(USABLE_FLAGS)]["mu_eff"]
         row = {c: runs[f"{c}__plan"].iloc[0] for c in varying}
         row.update(n=int(len(runs)), n_ok=int(len(ok)), mu_eff_mean=float(ok.mean()) if len(ok) else math.nan,
                    mu_eff_sd=float(ok.std(ddof=1)) if len(ok) > 1 else math.nan)
@@ -239,7 +240,7 @@ def _runs_section(table: pd.DataFrame) -> str:
         rows.append([_e(r["run_id"]), _number(r["amplitude_m"] * 1e3), _number(r["frequency_hz"]),
                      _number(r["section_m2"] * 1e6), _number(r["gamma"]), _number(r["inertial_number"]), _e(mu),
                      f"{_number(h0, 3)} → {_number(h1, 3)}", f"<b>{_e(r['flag'])}</b>", _e(r["reason"])])
-        css.append("ok" if r["flag"] == "ok" else "flagged")
+        css.append("ok" if r["flag"] in USABLE_FLAGS else "flagged")
     return _table(columns, rows, css)
 
 
@@ -323,11 +324,11 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                 points_source: str, figures: dict[str, list[str]], artifacts: list[RunArtifacts],
                 hours: tuple[float, float, int], prov: dict[str, str], spec: str) -> str:
     """The page (see the module docstring)."""
-    n_ok = int((table["flag"] == "ok").sum())
+    n_ok = int(table["flag"].isin(USABLE_FLAGS).sum())
     flags = ", ".join(f"{k}: {v}" for k, v in table["flag"].value_counts().items())
     core, wall, counted = hours
     summary = (f"<p>Campaign <code>{_e(layout.root.resolve())}</code>: {len(layout.run_ids())} runs planned, "
-               f"{len(table)} processed, {n_ok} ok ({_e(flags)}). Friction law: level <b>{_e(document['level'])}"
+               f"{len(table)} processed, {n_ok} with a mu_eff ({_e(flags)}). Friction law: level <b>{_e(document['level'])}"
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
     sections = [("Summary", summary), ("Friction law", _law_section(document)),
                 ("DEM against the paper", _comparison_section(findings)), ("Runs", _runs_section(table)),

@@ -19,7 +19,7 @@ import pytest
 
 from campaign.layout import CampaignLayout
 from lawsynth import D, Truth, frames
-from physics.measures import fit_line
+from physics.linefit import fit_line
 from physics.theory import gamma, inertial_number, mu_from_slope
 from postprocess.campaignfigures import FIGURES, draw_figures
 from postprocess.frictionlaw import campaign_law, law_rows, write_law

@@ -254,7 +254,7 @@ def test_friction_laws_of_eqs_10_and_11() -> None:
     zeta = frictionlaws.height_factor(heights / d)
     np.testing.assert_allclose(eq10(heights), 0.37 + (eq10.mu_inf - 0.37) * zeta)  # Eq. (10)
     np.testing.assert_allclose(eq10(heights), frictionlaws.height_friction(heights, eq10.mu_inf,
-                                                                           grain_diameter_m=d))  # = Eq. (9), mu_inf = mu_P(I)
+                                                                           grain_diameter_m=d))  # Eq. (9)
     assert frictionlaws.deep_layer_friction(1.5) == pytest.approx(0.67)
     assert isinstance(law, frictionlaws.FrictionLaw)
     assert frictionlaws.ConstantFriction(0.5)(heights).tolist() == [0.5] * 7

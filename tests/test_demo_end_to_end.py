@@ -2,8 +2,9 @@
 
 One demo campaign per session (``demo``): 2 amplitudes x 2 sections at f = 28 Hz, about 600 and 1200 grains,
 run two at a time, postprocessed with the report (friction law, figures, ParaView series, 3D snapshots). The
-tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 mm2 alone: mu_eff = 0.697 +/- 0.007
-(rolling friction 0.2 lifts it above tray_friction = 0.6; with 0.05 it was 0.566 +/- 0.005).
+tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 mm2 alone: mu_eff = 0.684 +/- 0.020
+(analysis version 4; 24 seed replicates of that point scatter by 0.018 around 0.680); rolling friction 0.2 lifts
+it above tray_friction = 0.6 (with 0.05 it was 0.566).
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from campaign.parameters import PRESET_GRIDS
 from postprocess.campaignfigures import FIGURES
 from postprocess.cli import main as postprocess
 from postprocess.paraview import read_pvd
+from postprocess.spreading import USABLE_FLAGS
 
 pytestmark = [pytest.mark.liggghts, pytest.mark.slow]
 
@@ -58,7 +60,7 @@ def test_every_demo_run_gives_mu_eff_with_an_error_bar(demo):
     assert len(rows) == 4
     predictions = {r["run_id"]: r for r in csv.DictReader(layout.prediction.open())}
     for row in rows:
-        assert row["flag"] == "ok", row
+        assert row["flag"] in USABLE_FLAGS, row  # ok, or a caveat that keeps mu_eff (not_linear, compacting)
         mu, err, gamma = float(row["mu_eff"]), float(row["mu_eff_stderr"]), float(row["gamma"])
         assert 0 < err < 0.05 * mu, "an honest, finite error bar of a few percent"
         assert 0.45 < mu < 0.9 < gamma or 0.45 < mu < gamma, "the DEM friction of this scene: near the tray's 0.6"
@@ -68,7 +70,7 @@ def test_every_demo_run_gives_mu_eff_with_an_error_bar(demo):
         assert 1.5 * d < float(row["height_end_m"]) < float(row["height_start_m"]) < 10 * d
         predicted = float(predictions[row["run_id"]]["w3_slope_m3_s"])
         measured = float(row["w3_slope_m3_s"])
-        # the continuum model at mu_d = 0.6 and the DEM slope agree within a factor of 2 (mu_eff ~ 0.65-0.75 > 0.6)
+        # the continuum model at the assumed mu = 0.7 and the DEM slope agree within a factor of 2
         assert 0.5 < measured / predicted < 1.5 and math.isfinite(measured)
 
 

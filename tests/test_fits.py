@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from physics.measures import (PARABOLA_FLATNESS, fit_parabola, parabola_profile, profile_moments,
+from physics.measures import (PARABOLA_FLATNESS, fit_parabola, parabola_deviation, parabola_profile, profile_moments,
                               second_moment_width, shape_deviation)
 
 X = np.linspace(-0.05, 0.05, 1001)
@@ -58,3 +58,29 @@ def test_a_profile_without_a_hump_is_not_fitted():
     valley = 1e-3 * (X / 0.05) ** 2
     assert not fit_parabola(X, valley).ok
     assert math.isnan(fit_parabola(X[:2], [1.0, 2.0]).width_m)
+
+
+def test_the_parabola_has_no_deviation_and_noise_is_taken_off():
+    x = np.linspace(-0.03, 0.03, 101)
+    dx = x[1] - x[0]
+    h = parabola_profile(x, 0.04, 90e-6, cell_averages=True)
+    assert parabola_deviation(x, h, 0.04, float(h.sum() * dx), 0.0) < 1e-6
+    rng = np.random.default_rng(5)
+    raw, taken_off = [], []
+    for _ in range(30):
+        noisy = h + 0.04 * h.max() * rng.standard_normal(x.size)
+        inside = np.abs(x) < 0.8 * 0.02
+        raw.append(float(np.sqrt(np.mean(((noisy - h) / h.max())[inside] ** 2))))
+        taken_off.append(parabola_deviation(x, noisy, 0.04, float(noisy.sum() * dx), 0.0))
+    assert np.mean(raw) == pytest.approx(0.04, rel=0.1)  # the binning noise alone: twice the 2% tolerance
+    assert np.mean(taken_off) < 0.01
+
+
+def test_a_flat_top_deviates_and_too_few_samples_give_nan():
+    x = np.linspace(-0.03, 0.03, 101)
+    dx = x[1] - x[0]
+    flat = np.where(np.abs(x) < 0.02, 1e-3, 0.0)
+    width = float(np.sqrt(20 * (flat * x * x).sum() / flat.sum()))
+    assert parabola_deviation(x, flat, width, float(flat.sum() * dx), 0.0) > 0.1
+    coarse = np.linspace(-0.03, 0.03, 9)
+    assert math.isnan(parabola_deviation(coarse, np.ones(9), 0.04, 1e-4, 0.0))

@@ -1,0 +1,179 @@
+"""Per-frame measures of one DEM run: from grains to W, h(x), the parabola, S(t) and the core packing.
+
+For every frame (grains of type 1):
+
+* the second-moment width and flatness from the grains' volume moments (no binning);
+* ``h(x)`` in bins of ``bin_width_d`` diameters and the paper's polynomial fit (width, ``H``, residuals);
+* the profile's deviation from the parabola of its own section, centre and width
+  (:func:`physics.measures.parabola_deviation`), which decides where the transient ends;
+* the packing fraction of the layer's core (:func:`physics.grains.core_packing_fraction`), NaN when
+  the layer is too thin to have a core (about 3.5 d).
+
+The packing changes while the layer shakes (a poured layer compacts from about 0.566 to 0.58-0.61 in
+the demo), so heights and sections use each frame's own packing ``phi(t)``: the core values smoothed
+by a running median over :data:`PACKING_SMOOTHING_FRAMES` frames; a frame without a core takes the
+value of the nearest frame that has one (a thinning layer keeps the packing it had when it was last
+thick enough), and a run without any core the planned ``packing_fraction``. Then
+``S(t) = V(t) / (L_y phi(t))``, which moves when grains are lost (``V``) or when the layer compacts
+(``phi``); the spreading analysis tells the two apart.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from campaign.errors import ReadError
+from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, grain_volumes_m3, height_profile,
+                            volume_moments)
+from physics.measures import fit_parabola, parabola_deviation, shape_deviation, width_from_variance
+from postprocess.dumps import TruncatedFrameWarning, iter_frames
+
+GRAIN_TYPE = 1
+DUMP_COLUMNS = ["type", "x", "z", "radius"]
+#: Frames of the running median that smooths the core packing fraction phi(t).
+PACKING_SMOOTHING_FRAMES = 5
+#: Where phi(t) came from (``packing_source`` in runs.csv), judged on the fitted frames.
+PACKING_SOURCES = ("fitted_frames", "other_frames", "planned")
+FRAME_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "residual_rms", "step", "section_fit_m2",
+                 "grain_volume_m3", "residual_centre", "residual_edge", "shape_deviation", "profile_deviation",
+                 "packing_fraction", "packing_fraction_core", "n_grains"]
+
+Progress = Callable[[str], None]
+
+
+class DamagedDump(ReadError):
+    """A dump that LIGGGHTS cannot have written (a non-finite number, a grain outside the box, a step twice)."""
+
+
+def check_grains(frame_path: Path, step: int, columns: dict[str, np.ndarray], domain_m: dict[str, float] | None,
+                 diameter_m: float) -> None:
+    """Raise :class:`DamagedDump` unless every grain has finite ``x, z`` and a positive radius, inside the
+    simulation box of run.json (``derived.domain_m``) within one grain diameter.
+
+    LIGGGHTS writes neither NaN nor a grain beyond a fixed boundary (it drops a grain that leaves one, and the
+    run then fails as grains_lost), so such a frame was damaged after the run: one grain 1 m away would make
+    W ten times larger.
+    """
+    where = f"dump {frame_path} step {step}"
+    again = "the dump is damaged: run the run again (campaign run DIR --rerun RUN_ID) or restore the file"
+    for name, values in columns.items():
+        bad = ~np.isfinite(values) if name != "radius" else ~(np.isfinite(values) & (values > 0))
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            raise DamagedDump(f"{where}: {int(bad.sum())} grain(s) with {name} = {values[first]!r} (first at atom "
+                              f"line {first + 1}); LIGGGHTS never writes that for a grain it integrates: {again}")
+    if not domain_m:
+        return
+    for name, lo, hi in (("x", "xlo", "xhi"), ("z", "zlo", None)):
+        values = columns[name]
+        low = float(domain_m[lo]) - diameter_m
+        high = float(domain_m[hi]) + diameter_m if hi else math.inf
+        out = (values < low) | (values > high)
+        if out.any():
+            first = int(np.flatnonzero(out)[0])
+            span = f"{name} from {low:.4g} to {high:.4g} m" if hi else f"{name} above {low:.4g} m"
+            raise DamagedDump(f"{where}: {int(out.sum())} grain(s) outside the simulation box (first: {name} = "
+                              f"{values[first]:.6g} m at atom line {first + 1}; the box holds {span}, run.json "
+                              f"derived.domain_m); LIGGGHTS drops a grain that leaves it: {again}")
+
+
+@dataclass
+class FrameTable:
+    """Per-frame results of one run (``frames``: one row per frame, :data:`FRAME_COLUMNS`) and the profiles."""
+
+    frames: pd.DataFrame
+    profiles: list[pd.DataFrame] = field(default_factory=list)
+    planned_packing_fraction: float = math.nan
+
+    def packing_source(self, fitted: pd.Series) -> str:
+        """Where the packing of the fitted frames came from (one of :data:`PACKING_SOURCES`)."""
+        core = self.frames["packing_fraction_core"]
+        if np.isfinite(core[fitted]).sum() >= 3:
+            return "fitted_frames"
+        return "other_frames" if np.isfinite(core).any() else "planned"
+
+
+def smoothed_packing(core: np.ndarray, planned: float, window: int = PACKING_SMOOTHING_FRAMES) -> np.ndarray:
+    """phi(t) from per-frame core values (NaN where there is no core): see the module docstring."""
+    core = np.asarray(core, dtype=float)
+    good = np.flatnonzero(np.isfinite(core))
+    if good.size == 0:
+        return np.full(core.size, planned)
+    half = window // 2
+    smooth = np.full(core.size, math.nan)
+    for i in good:
+        near = core[max(0, i - half): i + half + 1]
+        smooth[i] = float(np.median(near[np.isfinite(near)]))
+    index = np.arange(core.size)
+    right = np.clip(np.searchsorted(good, index), 0, good.size - 1)
+    left = np.clip(right - 1, 0, good.size - 1)
+    nearest = np.where(np.abs(good[left] - index) <= np.abs(good[right] - index), good[left], good[right])
+    return smooth[nearest]
+
+
+def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any],
+                   bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
+                   progress: Progress | None = None) -> FrameTable:
+    """Read one run's dump files and measure every frame (see the module docstring).
+
+    Raises :class:`DamagedDump` for a frame LIGGGHTS cannot have written (:func:`check_grains`, or a
+    step that does not follow the previous one), :class:`~campaign.errors.ReadError` for one that
+    cannot be read.
+    """
+    slice_width = float(si["slice_width_m"])
+    diameter = float(si["grain_diameter_m"])
+    planned = float(si.get("packing_fraction", 0.6))
+    domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
+    rows: list[dict[str, float]] = []
+    profiles: list[pd.DataFrame] = []
+    last: tuple[int, Path] | None = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedFrameWarning)
+        for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
+                                 time_origin_step=int(derived["shake_start_step"]), every=every):
+            if last is not None and frame.timestep <= last[0]:
+                raise DamagedDump(f"dump step {frame.timestep} of {frame.path} comes after step {last[0]} of "
+                                  f"{last[1]}: frames must follow each other in time, once each; keep one file per "
+                                  f"step (a .txt and a .txt.gz of the same step are two copies)")
+            last = (frame.timestep, frame.path)
+            grains = frame.data[frame.data["type"] == GRAIN_TYPE]
+            x, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "z", "radius"))
+            check_grains(frame.path, frame.timestep, {"x": x, "z": z, "radius": r}, domain, diameter)
+            centre, variance, fourth = volume_moments(x, r)
+            width = width_from_variance(variance)
+            # Binned with the planned packing; rescaled below to each frame's own (h is linear in 1/phi).
+            profile = height_profile(x, r, slice_width, planned, bin_width_d * diameter)
+            fit = fit_parabola(profile.x_m, profile.h_m)
+            rows.append({
+                "t_s": frame.time_s, "step": frame.timestep, "width_m": width, "width_fit_m": fit.width_m,
+                "height_m": fit.height_m, "section_fit_m2": fit.section_m2,
+                "grain_volume_m3": float(grain_volumes_m3(r).sum()),
+                "residual_rms": fit.residual_rms, "residual_centre": fit.residual_centre,
+                "residual_edge": fit.residual_edge, "shape_deviation": shape_deviation(variance, fourth),
+                "profile_deviation": parabola_deviation(profile.x_m, profile.h_m, float(width), profile.section_m2,
+                                                        centre),
+                "packing_fraction_core": core_packing_fraction(x, z, r, slice_width, diameter),
+                "n_grains": int(x.size)})
+            profiles.append(pd.DataFrame({"t_s": frame.time_s, "x_m": profile.x_m, "h_m": profile.h_m}))
+            if progress is not None:
+                progress(f"frame {len(rows)} (step {frame.timestep})")
+    for warning in caught:
+        if progress is not None:
+            progress(f"warning: {warning.message}")
+    frames = pd.DataFrame(rows, columns=[c for c in FRAME_COLUMNS if c not in ("section_m2", "packing_fraction")])
+    phi = smoothed_packing(frames["packing_fraction_core"].to_numpy(), planned)
+    scale = planned / phi
+    frames["packing_fraction"] = phi
+    frames["height_m"] = frames["height_m"] * scale
+    frames["section_fit_m2"] = frames["section_fit_m2"] * scale
+    frames["section_m2"] = frames["grain_volume_m3"] / (slice_width * phi)
+    for profile, factor in zip(profiles, scale):
+        profile["h_m"] = profile["h_m"] * factor
+    return FrameTable(frames[FRAME_COLUMNS], profiles, planned)

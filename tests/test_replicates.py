@@ -1,0 +1,104 @@
+"""Seed replicates of one point on the real binary stay inside the reported per-run error bars.
+
+The scene: the smoke box (8 mm) with a thicker layer, S = 20 mm2 (744 grains, 8 d deep when the box
+is removed, 4 d at the end), shaken 0.25 s (7 periods, 4 frames each) at a = 0.39 mm, f = 28 Hz: about
+18 s of one core per run, 8 runs on 2 cores in about 80 s. Every replicate gives a mu_eff; most are
+flagged not_linear, because the W^3 slope falls 15-30% while this thin layer spreads (the smoke-scale
+layer is the DEM's thin-layer regime; the demo scale is mostly ok).
+
+The statistic is ``r = sd / rms``: the sample standard deviation of mu_eff between the replicates over
+the root-mean-square of their per-run bars. If the bars are honest, ``(n - 1) r^2`` is about
+chi-square with ``n - 1`` degrees of freedom, so with n = 8 the sd alone is uncertain by about 27%:
+
+* the test asks ``r <= 1.5``. For honest bars that fails with probability P(chi2_7 > 15.75) = 2.8%;
+  measured, these bars give r = 0.82 on 12 replicates (0.87 on the first 8), where it fails with
+  probability P(chi2_7 > 7 (1.5/0.85)^2) = 0.3%. Bars 3 times too small (the old bootstrap's on the
+  demo were 2-5 times) pass it with probability P(chi2_7 < 7 (1.5/2.5)^2) = 7%.
+* the test asks ``r > 0.3``: bars more than 3 times too large would not be useful. It fails for
+  r = 0.85 with probability P(chi2_7 < 0.87) = 0.3%.
+* every bar is at most 0.05 (measured: 0.007-0.020).
+
+The same seeds give the same runs (LIGGGHTS is deterministic), so the outcome is fixed; these
+probabilities say how much margin the criteria leave, so that a harmless change of the analysis
+or of the binary does not flip it. Measured on the demo scene (tests cannot afford it): 24
+replicates at a = 0.39 mm, r = 0.99 (docs/results.md).
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from campaign.cli import main as campaign
+from campaign.layout import CampaignLayout
+from postprocess.cli import main as postprocess
+from postprocess.spreading import USABLE_FLAGS
+from specs import write_spec
+
+pytestmark = [pytest.mark.liggghts, pytest.mark.slow]
+
+REPLICATES = 8
+SCENE = {"preset": "smoke", "shake_s": 0.25, "settle_s": 0.12, "tray_length_mm": 40.0, "frames_per_period": 4}
+GRID = {"amplitude_mm": [0.39], "frequency_hz": [28.0], "section_mm2": [20.0], "seed": list(range(REPLICATES))}
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.fixture(scope="session")
+def replicates(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
+    folder = tmp_path_factory.mktemp("replicates")
+    spec = write_spec(folder, GRID, **SCENE)
+    out = folder / "camp"
+    assert campaign(["plan", str(spec), "--out", str(out)]) == 0
+    assert campaign(["run", str(out), "--jobs", "2"]) == 0
+    assert postprocess([str(out)]) == 0
+    return CampaignLayout(out)
+
+
+def test_replicates_scatter_within_the_per_run_bars(replicates: CampaignLayout) -> None:
+    rows = _rows(replicates.results_table)
+    assert len(rows) == REPLICATES
+    assert all(row["flag"] in USABLE_FLAGS for row in rows), [(r["seed"], r["flag"], r["reason"]) for r in rows]
+    mu = np.array([float(r["mu_eff"]) for r in rows])
+    bars = np.array([float(r["mu_eff_stderr"]) for r in rows])
+    sd, rms = float(np.std(mu, ddof=1)), float(np.sqrt(np.mean(bars**2)))
+    assert 0.3 < sd / rms <= 1.5, (sd, rms, mu.tolist(), bars.tolist())
+    assert np.all(bars <= 0.05) and np.all(bars > 0), bars.tolist()
+    assert 0.5 < float(mu.mean()) < 0.8  # this scene's mu_eff: 0.64 on 12 replicates
+
+
+def test_points_csv_combines_the_replicates(replicates: CampaignLayout) -> None:
+    (point,) = _rows(replicates.points_table)
+    runs = _rows(replicates.results_table)
+    mu = np.array([float(r["mu_eff"]) for r in runs])
+    bars = np.array([float(r["mu_eff_stderr"]) for r in runs])
+    assert int(point["n_runs"]) == int(point["n"]) == REPLICATES
+    assert point["seeds"] == " ".join(str(s) for s in range(REPLICATES))
+    assert float(point["mu_eff_mean"]) == pytest.approx(float(mu.mean()), rel=1e-9)
+    assert float(point["mu_eff_sd"]) == pytest.approx(float(np.std(mu, ddof=1)), rel=1e-9)
+    assert float(point["mu_eff_sem"]) == pytest.approx(float(np.std(mu, ddof=1)) / math.sqrt(REPLICATES), rel=1e-9)
+    assert float(point["mu_eff_stderr_mean"]) == pytest.approx(float(bars.mean()), rel=1e-9)
+    assert float(point["scatter_ratio"]) == pytest.approx(float(np.std(mu, ddof=1) / np.sqrt(np.mean(bars**2))),
+                                                         rel=1e-9)
+    assert float(point["amplitude_m"]) == pytest.approx(0.39e-3)
+    assert set(point["run_ids"].split()) == {r["run_id"] for r in runs}
+
+
+def test_the_section_is_that_of_the_compacted_layer(replicates: CampaignLayout) -> None:
+    """The poured layer compacts while it shakes: S of the fitted frames is smaller than the first frame's."""
+    rows = _rows(replicates.results_table)
+    start = np.array([float(r["packing_fraction_start"]) for r in rows])
+    fitted = np.array([float(r["packing_fraction"]) for r in rows])
+    assert float(np.mean(fitted - start)) > 0.003  # measured: +0.008 on average (0.561 -> 0.569)
+    assert float(np.mean([float(r["mu_sys_section"]) for r in rows])) > 0  # the loose pour's larger S: larger mu
+    for row in rows:
+        assert row["packing_source"] == "fitted_frames"
+        assert abs(float(row["volume_drift"])) < 1e-9  # no grain lost
+        assert float(row["section_m2"]) == pytest.approx(float(row["section_start_m2"]) * float(
+            row["packing_fraction_start"]) / float(row["packing_fraction"]), rel=0.01)
