@@ -80,8 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     # --- predict: campaign.predict ----------------------------------------------------------------
     p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
     p.add_argument("dir", type=Path)
-    p.add_argument("--mu", type=float, default=0.60,
-                   help="assumed basal friction coefficient (default 0.60, the paper's mu_d)")
+    p.add_argument("--mu", type=float, default=None,
+                   help="assumed basal friction mu_eff for every run (default: the spec's expected_mu, else the "
+                        "campaign's measured mu_eff, else 0.70)")
     return parser
 
 

@@ -49,6 +49,9 @@ class Parameter:
         below = self.low is not None and (value <= self.low if self.low_open else value < self.low)
         above = self.high is not None and (value >= self.high if self.high_open else value > self.high)
         return below or above
+    #: For a key whose default is unset (None): the value an example spec shows, and the README's default text.
+    example: Any = None
+    unset: str = ""
 
     def range_text(self) -> str:
         """The allowed range in words, with the unit: ``0 < value <= 5 mm``."""
@@ -148,6 +151,12 @@ PARAMETERS: tuple[Parameter, ...] = (
        "particle-steps/(core s)", float, 5.5e6,
        "measured LIGGGHTS throughput for cost estimates (recalibrated from finished runs)", low=1e3,
        high=1e10, in_run_id=False),
+    _p("expected_mu", "expected_mu", 1.0, "", float, None,
+       "basal friction mu_eff the planner's warnings and `campaign predict` assume (the threshold of spreading "
+       "is Gamma = mu_eff, not tray_friction); unset: the median mu_eff of this campaign's measured runs, else "
+       "0.70, the DEM's mu_eff with the default contacts", low=0.05, high=2.0, in_run_id=False,
+       why_range="the continuum model's step count explodes for a tiny mu; the paper's mu stays within 30% of 0.6",
+       example=0.7, unset="unset: measured, else 0.7"),
 )
 
 BY_KEY: dict[str, Parameter] = {p.key: p for p in PARAMETERS}

@@ -19,13 +19,15 @@ from campaign import __version__
 from campaign.atomic import write_if_changed, write_json
 from campaign.calibrate import measured_throughput
 from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout
+from campaign.errors import LayoutError, SpecError
+from campaign.friction import expected_friction, measured_runs
 from campaign.parameters import BY_KEY, PARAMETERS
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, study_overrides, to_si
 from campaign.shell import liggghts_version
-from campaign.errors import LayoutError, SpecError
 from campaign.spec import Spec, load_spec, run_parameter_hash
 from campaign.state import read_state
+from physics.theory import gamma
 
 CORE_COLUMNS = ("run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "n_particles",
                 "timestep_s", "n_steps", "est_core_seconds")
@@ -82,14 +84,22 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
 
 
-def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None) -> list[PlannedRun]:
-    """Validate and render every run in memory (raises :class:`SpecError` before anything is written)."""
+def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None,
+               layout: CampaignLayout | None = None) -> list[PlannedRun]:
+    """Validate and render every run in memory (raises :class:`SpecError` before anything is written).
+
+    The spreading warnings assume the friction :func:`campaign.friction.expected_friction` gives:
+    the spec's ``expected_mu``, else the campaign's measured ``mu_eff`` (``layout``'s results), else
+    the default.
+    """
     runs: list[PlannedRun] = []
     template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + [MESH_TEMPLATE])
+    measured = measured_runs(layout)
     for params in spec.runs():
-        scene = build_scene(params, throughput=throughput)
-        run_id = make_run_id(params, spec.id_keys(params))
         si = to_si(params)
+        friction = expected_friction(si, float(gamma(si["amplitude_m"], si["frequency_hz"])), measured)
+        scene = build_scene(params, throughput=throughput, friction=friction)
+        run_id = make_run_id(params, spec.id_keys(params))
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
                    "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN}
         deck = render(FRAME_TEMPLATES[si["frame"]], context)
@@ -120,6 +130,8 @@ def manifest_text(runs: list[PlannedRun]) -> str:
 
 
 def _cell(value: Any) -> str:
+    if value is None:  # an unset key (expected_mu)
+        return ""
     return repr(value) if isinstance(value, float) else str(value)
 
 
@@ -137,7 +149,7 @@ def plan_campaign(spec_path: Path, out_dir: Path) -> PlanSummary:
         raise SpecError(f"--out {out_dir} is a file, not a campaign folder; choose a folder (it is created if missing)")
     layout = CampaignLayout(out_dir)
     runs = build_runs(spec, spec_sha=spec.sha256(), ligg_version=liggghts_version(),
-                      throughput=measured_throughput(layout))
+                      throughput=measured_throughput(layout), layout=layout)
     summary = PlanSummary(out_dir=Path(out_dir), runs=runs)
     try:
         old_ids = set(layout.run_ids()) if layout.manifest.is_file() else set()

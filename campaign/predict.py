@@ -2,10 +2,12 @@
 
 For each run of the manifest, the layer of section ``S`` is released from the confining box of
 width ``L`` (a rectangle) and spread by the continuum model (:mod:`physics.continuum`) with an
-assumed basal friction (default ``mu_d = 0.60``, the paper's sand). Written beside the manifest:
+assumed basal friction: ``--mu`` if given, else :func:`campaign.friction.expected_friction` (the
+spec's ``expected_mu``, else the campaign's measured ``mu_eff`` at that point or the nearest, else
+0.70). Written beside the manifest:
 
-* ``DIR/prediction.csv``: one row per run: ``run_id, mu_assumed, w3_slope_m3_s, transient_s,
-  required_shake_s, planned_shake_s, enough_shaking``.
+* ``DIR/prediction.csv``: one row per run: ``run_id, mu_assumed, mu_source, w3_slope_m3_s,
+  transient_s, required_shake_s, planned_shake_s, enough_shaking``.
 * ``DIR/predictions/<run_id>.csv``: ``t_s, width_m, height_m`` (second-moment width and maximum
   height) over ``[0, max(planned_shake_s, required_shake_s)]``, so a run planned too short still
   shows when the spreading law would have been measurable.
@@ -31,6 +33,7 @@ import numpy as np
 
 from campaign.atomic import write_text
 from campaign.errors import LayoutError, RunError, SpecError
+from campaign.friction import DEFAULT_EXPECTED_MU, ExpectedFriction, expected_friction, measured_runs
 from campaign.layout import PREDICTIONS, CampaignLayout
 from physics.continuum import (RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction, rectangle_profile,
                                self_similar_time_s, spread)
@@ -38,20 +41,20 @@ from physics.errors import StepLimitError
 from physics.frictionlaws import ConstantFriction, FrictionLaw
 from physics.grid import cell_centres
 from physics.measures import width_from_variance
-from physics.theory import spreading_coefficient_m_s
+from physics.theory import gamma, spreading_coefficient_m_s
 
 __all__ = ["DEFAULT_MU", "MEASURING_WINDOW_PERIODS", "MU_MIN", "MU_MAX", "PREDICTION_COLUMNS", "TRACE_COLUMNS",
            "RunPrediction", "required_shake_time_s", "box_release_transient_s", "predict_box_release", "predict_run",
            "predict_campaign", "print_prediction_summary"]
 
-#: Assumed basal friction: the dynamic friction coefficient of the paper's Fontainebleau sand.
-DEFAULT_MU = 0.60
+#: Assumed basal friction when nothing else is known (:data:`campaign.friction.DEFAULT_EXPECTED_MU`).
+DEFAULT_MU = DEFAULT_EXPECTED_MU
 #: The W^3 slope is fitted over at least this many vibration periods after the transient.
 MEASURING_WINDOW_PERIODS = 10
 #: The assumed friction ``--mu`` must lie in ``[MU_MIN, MU_MAX]`` (dimensionless): the paper's mu stays
 #: within 30% of mu_d = 0.6; a tiny mu makes U, the grid and the step count explode (1e-4: minutes).
 MU_MIN, MU_MAX = 0.05, 2.0
-PREDICTION_COLUMNS = ("run_id", "mu_assumed", "w3_slope_m3_s", "transient_s", "required_shake_s",
+PREDICTION_COLUMNS = ("run_id", "mu_assumed", "mu_source", "w3_slope_m3_s", "transient_s", "required_shake_s",
                       "planned_shake_s", "enough_shaking")
 TRACE_COLUMNS = ("t_s", "width_m", "height_m")
 _SI_KEYS = ("amplitude_m", "frequency_hz", "section_m2", "box_width_m", "shake_s")
@@ -168,6 +171,7 @@ class RunPrediction:
 
     run_id: str
     mu_assumed: float
+    mu_source: str
     w3_slope_m3_s: float
     transient_s: float
     required_shake_s: float
@@ -197,8 +201,9 @@ def _si_value(si: dict[str, Any], key: str, run_id: str) -> float:
     return value
 
 
-def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU) -> RunPrediction:
-    """Predict one run from the ``si`` block of its run.json (see docs/run-json.md)."""
+def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU,
+                mu_source: str = "the default") -> RunPrediction:
+    """Predict one run from the ``si`` block of its run.json (see docs/run-json.md) with friction ``mu``."""
     a, f, s, box, shake = (_si_value(si, key, run_id) for key in _SI_KEYS)
     transient = box_release_transient_s(a, f, s, box, mu)
     required = required_shake_time_s(a, f, s, box, mu)
@@ -211,7 +216,7 @@ def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU) -> RunP
                        f"(e.g. {DEFAULT_MU:g}) or shorten shake_s; nothing was written") from exc
     slope = 0.0 if math.isinf(transient) else model.w3_slope_m3_s(start_s=transient)
     tray = si.get("tray_length_m")
-    return RunPrediction(run_id=run_id, mu_assumed=mu, w3_slope_m3_s=slope, transient_s=transient,
+    return RunPrediction(run_id=run_id, mu_assumed=mu, mu_source=mu_source, w3_slope_m3_s=slope, transient_s=transient,
                          required_shake_s=required, planned_shake_s=shake, enough_shaking=shake >= required,
                          t_s=model.t_s, width_m=model.width_m, height_m=model.max_height_m,
                          tray_length_m=float(tray) if tray is not None else None)
@@ -229,28 +234,36 @@ def _csv(header: tuple[str, ...], rows: list[list[Any]]) -> str:
     return buffer.getvalue()
 
 
-def predict_campaign(campaign_dir: Path, mu: float = DEFAULT_MU) -> list[RunPrediction]:
+def predict_campaign(campaign_dir: Path, mu: float | None = None) -> list[RunPrediction]:
     """Predict every planned run of ``campaign_dir`` and write ``prediction.csv`` and ``predictions/``.
 
+    ``mu`` (``--mu``) is assumed for every run when given; else each run's
+    :func:`campaign.friction.expected_friction`.
     Raises :class:`~campaign.errors.SpecError` for a ``mu`` outside ``[MU_MIN, MU_MAX]``,
     :class:`~campaign.errors.LayoutError` if the folder is not a planned campaign and
     :class:`~campaign.errors.RunError` if the continuum model would take too many steps; nothing is
     written unless every run was predicted.
     """
-    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and MU_MIN <= mu <= MU_MAX):
+    if mu is not None and not (isinstance(mu, (int, float)) and math.isfinite(mu) and MU_MIN <= mu <= MU_MAX):
         raise SpecError(f"--mu = {mu!r} is not allowed: the assumed basal friction (dimensionless) must be in "
-                        f"[{MU_MIN:g}, {MU_MAX:g}], since the paper's mu stays within 30% of mu_d = {DEFAULT_MU:g}; "
-                        f"give e.g. --mu {DEFAULT_MU:g}")
+                        f"[{MU_MIN:g}, {MU_MAX:g}], since the paper's mu stays within 30% of mu_d = 0.6; "
+                        f"give e.g. --mu {DEFAULT_MU:g}, or leave it out to use the measured mu_eff")
     layout = CampaignLayout(campaign_dir).require()
+    measured = measured_runs(layout) if mu is None else []
     predictions = []
     for run_id in layout.run_ids():
-        record = layout.run(run_id).read_run_json()
-        predictions.append(predict_run(run_id, record.get("si", {}), mu))
+        si = layout.run(run_id).read_run_json().get("si", {})
+        if mu is not None:
+            friction = ExpectedFriction(float(mu), "--mu on the command line")
+        else:
+            a, f = (_si_value(si, key, run_id) for key in ("amplitude_m", "frequency_hz"))
+            friction = expected_friction(si, float(gamma(a, f)), measured)
+        predictions.append(predict_run(run_id, si, friction.mu, friction.source))
     for p in predictions:
         rows = [[t, w, h] for t, w, h in zip(p.t_s, p.width_m, p.height_m)]
         write_text(layout.prediction_trace(p.run_id), _csv(TRACE_COLUMNS, rows))
-    table = [[p.run_id, p.mu_assumed, p.w3_slope_m3_s, p.transient_s, p.required_shake_s, p.planned_shake_s,
-              p.enough_shaking] for p in predictions]
+    table = [[p.run_id, p.mu_assumed, p.mu_source, p.w3_slope_m3_s, p.transient_s, p.required_shake_s,
+              p.planned_shake_s, p.enough_shaking] for p in predictions]
     write_text(layout.prediction, _csv(PREDICTION_COLUMNS, table))
     return predictions
 
@@ -262,12 +275,12 @@ def print_prediction_summary(predictions: list[RunPrediction], campaign_dir: Pat
     err = err or sys.stderr
     for p in predictions:
         slope_mm3 = p.w3_slope_m3_s * 1e9
-        print(f"{p.run_id}: mu = {p.mu_assumed:g}, dW^3/dt = {slope_mm3:.4g} mm^3/s, transient "
+        print(f"{p.run_id}: mu = {p.mu_assumed:.3g} ({p.mu_source}), dW^3/dt = {slope_mm3:.4g} mm^3/s, transient "
               f"{p.transient_s:.3g} s, needs {p.required_shake_s:.3g} s of shaking, planned "
               f"{p.planned_shake_s:.3g} s", file=out)
         if math.isinf(p.required_shake_s):
-            print(f"campaign predict: warning: {p.run_id}: mu = {p.mu_assumed:g} >= Gamma: the continuum model "
-                  f"predicts no spreading", file=err)
+            print(f"campaign predict: warning: {p.run_id}: mu = {p.mu_assumed:.3g} ({p.mu_source}) >= Gamma: the "
+                  f"continuum model predicts no spreading", file=err)
         elif not p.enough_shaking:
             print(f"campaign predict: warning: {p.run_id}: shake_s = {p.planned_shake_s:g} s is shorter than the "
                   f"{p.required_shake_s:.3g} s needed to leave the initial transient and fit the W^3 slope; "

@@ -10,8 +10,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
 from campaign.errors import SpecError
+from campaign.friction import DEFAULT_EXPECTED_MU, ExpectedFriction
 from campaign.parameters import BY_KEY, PARAMETERS
-from campaign.predict import DEFAULT_MU, required_shake_time_s
+from campaign.predict import required_shake_time_s
 from physics import theory
 
 G = 9.81  # m/s^2
@@ -204,17 +205,18 @@ def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, n
     return layer_h
 
 
-def _check_spreading(si: dict[str, Any], gamma: float, notes: _Notes) -> None:
-    """Warn when the slider model predicts no spreading, or the shaking is too short to measure it."""
-    if gamma <= si["tray_friction"]:
-        notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= tray_friction = {si['tray_friction']:g}: the slider "
-                              f"model predicts no spreading (beta = 0); the run will measure only mu >= Gamma")
+def _check_spreading(si: dict[str, Any], gamma: float, friction: ExpectedFriction, notes: _Notes) -> None:
+    """Warn when the slider model predicts no spreading at the expected mu_eff, or the shaking is too short."""
+    notes.choices["expected_mu"] = f"the warnings assume {friction.describe()}"
+    if gamma <= friction.mu:
+        notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= {friction.describe()}: the slider model predicts "
+                              f"no spreading (beta = 0); the run will measure only mu >= Gamma")
         return
     needed = required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"],
-                                   mu=DEFAULT_MU)
+                                   mu=friction.mu)
     if si["shake_s"] < needed:
         notes.warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
-                              f"(mu = {DEFAULT_MU:g}) needs to leave the box-release transient and fit the W^3 "
+                              f"({friction.describe()}) needs to leave the box-release transient and fit the W^3 "
                               f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
 
 
@@ -309,14 +311,17 @@ def _box(si: dict[str, Any], sizes: _Sizes, insert_h: float, notes: _Notes) -> d
     return {"domain_m": domain, "tray_meshes_m": _tray_meshes(tray, ly, insert_h), "neighbor_skin_m": skin}
 
 
-def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> Scene:
+def build_scene(params: dict[str, Any], *, throughput: float | None = None,
+                friction: ExpectedFriction | None = None) -> Scene:
     """Derive the scene of a run from its resolved parameters (spec keys and units).
 
     The steps, in order: the driving, the grain sizes, the geometry checks, the spreading warnings,
     the timestep and step counts, the grains poured, the domain (each step gives the :class:`Scene`
     fields it derives); then the cost and the seeds.
     Raises :class:`SpecError` for combinations that cannot make a valid deck; returns warnings
-    for those that run but fall in a known failure region (no spreading, thin layer...).
+    for those that run but fall in a known failure region (no spreading, thin layer...). The
+    spreading warnings assume ``friction`` (:func:`campaign.friction.expected_friction`; by default
+    the spec's ``expected_mu``, else :data:`campaign.friction.DEFAULT_EXPECTED_MU`).
     """
     si = to_si(params)
     notes = _Notes()
@@ -324,7 +329,10 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None) -> S
     driving = _driving(si)
     sizes = _sizes(si, notes)
     layer_h = _check_geometry(params, si, sizes, notes)
-    _check_spreading(si, driving["gamma"], notes)
+    if friction is None:
+        friction = (ExpectedFriction(float(si["expected_mu"]), "expected_mu in the spec")
+                    if si.get("expected_mu") is not None else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
+    _check_spreading(si, driving["gamma"], friction, notes)
     steps = _time_steps(si, sizes, driving["period_s"], notes)
     grains = _grains(si, sizes, layer_h, notes)
     box = _box(si, sizes, grains["insert_height_m"], notes)

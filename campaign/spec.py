@@ -88,7 +88,8 @@ class Spec:
     def to_toml(self) -> str:
         """The resolved spec as TOML: every default filled in (stable text for stable input)."""
         doc: dict[str, Any] = {"preset": self.preset}
-        doc.update({p.key: self.fixed[p.key] for p in PARAMETERS if p.key in self.fixed})
+        doc.update({p.key: self.fixed[p.key] for p in PARAMETERS
+                    if p.key in self.fixed and self.fixed[p.key] is not None})  # None: unset (TOML has no null)
         doc["grid"] = {k: list(v) for k, v in self.grid.items()}
         if self.ladder:
             doc["ladder"] = {k: list(v) for k, v in self.ladder.items()}
@@ -307,7 +308,8 @@ def example_spec_text(preset: str) -> str:
             continue
         unit = f" [{p.unit}]" if p.unit else ""
         lines.append(f"# {p.doc}{unit}; allowed {p.range_text()}")
-        lines.append(f"# {p.key} = {_toml_value(values[p.key])}")
+        shown = values[p.key] if values[p.key] is not None else p.example  # an unset key: show a valid value
+        lines.append(f"# {p.key} = {_toml_value(shown)}")
     lines += ["", "[grid]"]
     for key, axis in PRESET_GRIDS[preset].items():
         lines.append(f"# {BY_KEY[key].doc} [{BY_KEY[key].unit}]")
@@ -331,7 +333,8 @@ def parameter_reference_markdown() -> str:
     for p in PARAMETERS:
         smoke = PRESETS["smoke"].get(p.key, "")
         demo = PRESETS["demo"].get(p.key, "")
-        rows.append(f"| `{p.key}` | {p.unit or '-'} | {_toml_value(p.default)} | "
+        default = _toml_value(p.default) if p.default is not None else p.unset
+        rows.append(f"| `{p.key}` | {p.unit or '-'} | {default} | "
                     f"{'' if smoke == '' else _toml_value(smoke)} | {'' if demo == '' else _toml_value(demo)} | "
                     f"{p.range_text().replace('|', '/')} | {p.doc} |")
     return "\n".join(rows) + "\n"

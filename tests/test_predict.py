@@ -48,11 +48,12 @@ def tau_s(si: dict[str, float], mu: float) -> float:
 
 def test_required_shake_time_is_the_transient_plus_a_measuring_window() -> None:
     si = DEMO_SI
-    tau = tau_s(si, 0.6)
+    tau = tau_s(si, 0.7)
     required = predict.required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"],
                                              si["box_width_m"])
+    assert predict.DEFAULT_MU == 0.7
     assert required == pytest.approx(continuum.RECTANGLE_TRANSIENT_TAU * tau + max(tau, 10 / 28.0))
-    assert 0.55 < required < 0.65  # the demo scene: 1.4 tau = 0.24 s, then 10 periods (0.36 s) > tau
+    assert 0.65 < required < 0.75  # 1.4 tau = 0.34 s, then 10 periods (0.36 s) > tau
     more_friction = predict.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=0.8)
     assert more_friction > required
     assert predict.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=1.3) == math.inf
@@ -68,12 +69,13 @@ def test_predict_writes_one_row_per_run_and_a_trace_per_run(tmp_path: Path) -> N
     rows = read_csv(folder / "prediction.csv")
     assert tuple(rows[0]) == predict.PREDICTION_COLUMNS
     by_id = {row["run_id"]: row for row in rows}
-    expected_slope = float(theory.slope_from_mu(0.6, 90e-6, 28.0, 0.39e-3))
+    expected_slope = float(theory.slope_from_mu(0.7, 90e-6, 28.0, 0.39e-3))
     for run_id in ("demo", "short"):
         row = by_id[run_id]
-        assert float(row["mu_assumed"]) == 0.6
+        assert float(row["mu_assumed"]) == 0.7
+        assert row["mu_source"].startswith("the default: no run of this campaign has a mu_eff yet")
         assert float(row["w3_slope_m3_s"]) == pytest.approx(expected_slope, rel=2e-3)
-        assert float(row["transient_s"]) == pytest.approx(1.4 * tau_s(DEMO_SI, 0.6))
+        assert float(row["transient_s"]) == pytest.approx(1.4 * tau_s(DEMO_SI, 0.7))
     assert by_id["demo"]["enough_shaking"] == "True" and by_id["short"]["enough_shaking"] == "False"
     assert float(by_id["short"]["planned_shake_s"]) == 0.2
     assert by_id["stuck"]["w3_slope_m3_s"] == "0.0" and by_id["stuck"]["required_shake_s"] == "inf"
@@ -99,7 +101,7 @@ def test_mu_option_and_summary_through_the_cli(tmp_path: Path, capsys: pytest.Ca
     folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI, "short": dict(DEMO_SI, shake_s=0.2)})
     assert main(["predict", str(folder), "--mu", "0.5"]) == 0
     captured = capsys.readouterr()
-    assert "demo: mu = 0.5" in captured.out and "prediction.csv" in captured.out
+    assert "demo: mu = 0.5 (--mu on the command line)" in captured.out and "prediction.csv" in captured.out
     assert "short: shake_s = 0.2 s is shorter" in captured.err
     rows = read_csv(folder / "prediction.csv")
     assert float(rows[0]["mu_assumed"]) == 0.5
@@ -133,7 +135,7 @@ def test_predict_after_campaign_plan(tmp_path: Path, capsys: pytest.CaptureFixtu
     for row in rows:
         si = layout.run(row["run_id"]).read_run_json()["si"]
         assert (out / "predictions" / f"{row['run_id']}.csv").is_file()
-        expected = float(theory.slope_from_mu(0.6, si["section_m2"], si["frequency_hz"], si["amplitude_m"]))
+        expected = float(theory.slope_from_mu(0.7, si["section_m2"], si["frequency_hz"], si["amplitude_m"]))
         assert float(row["w3_slope_m3_s"]) == pytest.approx(expected, rel=2e-3)
         assert float(row["planned_shake_s"]) == si["shake_s"]
         assert float(row["required_shake_s"]) == pytest.approx(predict.required_shake_time_s(
@@ -147,7 +149,7 @@ def test_an_unphysical_mu_is_refused_before_anything_runs(tmp_path: Path, mu: fl
     folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
     with pytest.raises(SpecError, match=rf"--mu = {re.escape(repr(mu))} is not allowed: the assumed basal friction "
                        r"\(dimensionless\) must be in \[0.05, 2\], since the paper's mu stays within 30% of "
-                       r"mu_d = 0.6; give e.g. --mu 0.6"):
+                       r"mu_d = 0.6; give e.g. --mu 0.7, or leave it out to use the measured mu_eff"):
         predict.predict_campaign(folder, mu=mu)
     assert not (folder / "prediction.csv").exists()
 
@@ -165,8 +167,8 @@ def test_the_step_limit_is_one_line_exit_1_and_nothing_written(tmp_path: Path, m
     folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI, "second": DEMO_SI})
     real_spread = continuum.spread
     monkeypatch.setattr(predict, "spread", lambda *args, **kw: real_spread(*args, **kw, max_steps=20))
-    with pytest.raises(RunError, match=r"run demo: the continuum prediction with mu = 0.6 over 1 s needs about "
-                       r"[\d,]+ time steps \(limit 20\); assume a larger --mu \(e.g. 0.6\) or shorten shake_s; "
+    with pytest.raises(RunError, match=r"run demo: the continuum prediction with mu = 0.7 over 1 s needs about "
+                       r"[\d,]+ time steps \(limit 20\); assume a larger --mu \(e.g. 0.7\) or shorten shake_s; "
                        r"nothing was written"):
         predict.predict_campaign(folder)
     assert main(["predict", str(folder)]) == 1

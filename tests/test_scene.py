@@ -64,9 +64,19 @@ def test_seeds_are_distinct_primes_above_10000():
     assert seeds_for(0, 3) != seeds_for(1, 3)
 
 
-def test_gamma_below_tray_friction_is_a_warning_not_an_error():
-    scene = build_scene(run_params(tray_friction=1.5))
-    assert any("no spreading" in w and "Gamma" in w for w in scene.warnings)
+def test_gamma_below_the_expected_mu_is_a_warning_not_an_error():
+    scene = build_scene(run_params(expected_mu=1.5))
+    assert any("no spreading" in w and "Gamma = a w^2/g = 1.230 <= mu = 1.5 (expected_mu in the spec)" in w
+               for w in scene.warnings)
+    assert not any("no spreading" in w for w in build_scene(run_params(tray_friction=1.5)).warnings)
+
+
+def test_the_threshold_is_mu_eff_not_the_contact_coefficient():
+    """a = 0.3 mm at 24 Hz: Gamma = 0.70, above tray_friction = 0.6 but not above the DEM's mu_eff."""
+    scene = build_scene(run_params(amplitude_mm=0.3, frequency_hz=24.0))
+    assert any(w.startswith("Gamma = a w^2/g = 0.695 <= mu = 0.7 (the default)") and "no spreading" in w
+               for w in scene.warnings)
+    assert "mu = 0.7 (the default)" in scene.choices["expected_mu"]
 
 
 def test_thin_layer_warns_and_a_sub_grain_layer_is_refused():
