@@ -108,5 +108,4 @@ def expected_friction(si: Mapping[str, Any], gamma: float, measured: list[_Measu
                  f"f = {float(nearest.si['frequency_hz']):g} Hz, S = {float(nearest.si['section_m2']) * 1e6:g} mm2")
         return ExpectedFriction(_median(there), f"median of {_runs(len(there))} at the nearest measured point, "
                                                 f"{where}, results/runs.csv")
-    return ExpectedFriction(DEFAULT_EXPECTED_MU, f"the default: no run of this campaign has a mu_eff yet; set "
-                                                 f"expected_mu in the spec to change it")
+    return ExpectedFriction(DEFAULT_EXPECTED_MU, "the default; no run of this campaign has a mu_eff yet")

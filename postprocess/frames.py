@@ -92,6 +92,11 @@ class FrameTable:
     profiles: list[pd.DataFrame] = field(default_factory=list)
     planned_packing_fraction: float = math.nan
 
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """The frames as one dict per frame (columns of :data:`FRAME_COLUMNS`)."""
+        return self.frames.to_dict("records")
+
     def packing_source(self, fitted: pd.Series) -> str:
         """Where the packing of the fitted frames came from (one of :data:`PACKING_SOURCES`)."""
         core = self.frames["packing_fraction_core"]

@@ -48,7 +48,7 @@ def test_without_measurements_the_default_is_assumed_and_said(tmp_path, capsys):
     layout = _planned(tmp_path)
     err = capsys.readouterr().err
     # a = 0.3 mm at 24 Hz: Gamma = 0.70 > tray_friction = 0.6, yet at or below mu_eff: warned
-    assert "Gamma = a w^2/g = 0.695 <= mu = 0.7 (the default: no run of this campaign has a mu_eff yet" in err
+    assert "Gamma = a w^2/g = 0.695 <= mu = 0.7 (the default; no run of this campaign has a mu_eff yet" in err
     assert err.count("predicts no spreading") == 2  # the two seeds at 0.3 mm, none at 0.5 mm (Gamma = 1.16)
     predictions = predict.predict_campaign(layout.root)
     assert {p.mu_assumed for p in predictions} == {DEFAULT_EXPECTED_MU}

@@ -73,7 +73,7 @@ def test_predict_writes_one_row_per_run_and_a_trace_per_run(tmp_path: Path) -> N
     for run_id in ("demo", "short"):
         row = by_id[run_id]
         assert float(row["mu_assumed"]) == 0.7
-        assert row["mu_source"].startswith("the default: no run of this campaign has a mu_eff yet")
+        assert row["mu_source"].startswith("the default; no run of this campaign has a mu_eff yet")
         assert float(row["w3_slope_m3_s"]) == pytest.approx(expected_slope, rel=2e-3)
         assert float(row["transient_s"]) == pytest.approx(1.4 * tau_s(DEMO_SI, 0.7))
     assert by_id["demo"]["enough_shaking"] == "True" and by_id["short"]["enough_shaking"] == "False"

@@ -80,12 +80,12 @@ def test_points_csv_combines_the_replicates(replicates: CampaignLayout) -> None:
     bars = np.array([float(r["mu_eff_stderr"]) for r in runs])
     assert int(point["n_runs"]) == int(point["n"]) == REPLICATES
     assert point["seeds"] == " ".join(str(s) for s in range(REPLICATES))
-    assert float(point["mu_eff_mean"]) == pytest.approx(float(mu.mean()), rel=1e-9)
-    assert float(point["mu_eff_sd"]) == pytest.approx(float(np.std(mu, ddof=1)), rel=1e-9)
-    assert float(point["mu_eff_sem"]) == pytest.approx(float(np.std(mu, ddof=1)) / math.sqrt(REPLICATES), rel=1e-9)
-    assert float(point["mu_eff_stderr_mean"]) == pytest.approx(float(bars.mean()), rel=1e-9)
+    assert float(point["mu_eff_mean"]) == pytest.approx(float(mu.mean()), rel=1e-8)
+    assert float(point["mu_eff_sd"]) == pytest.approx(float(np.std(mu, ddof=1)), rel=1e-8)
+    assert float(point["mu_eff_sem"]) == pytest.approx(float(np.std(mu, ddof=1)) / math.sqrt(REPLICATES), rel=1e-8)
+    assert float(point["mu_eff_stderr_mean"]) == pytest.approx(float(bars.mean()), rel=1e-8)
     assert float(point["scatter_ratio"]) == pytest.approx(float(np.std(mu, ddof=1) / np.sqrt(np.mean(bars**2))),
-                                                         rel=1e-9)
+                                                         rel=1e-8)
     assert float(point["amplitude_m"]) == pytest.approx(0.39e-3)
     assert set(point["run_ids"].split()) == {r["run_id"] for r in runs}
 

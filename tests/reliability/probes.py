@@ -49,5 +49,5 @@ def spreading_campaign(factory: pytest.TempPathFactory) -> CampaignLayout:
 
 @pytest.fixture
 def spread(tmp_path_factory: pytest.TempPathFactory, tmp_path: Path) -> CampaignLayout:
-    """A fresh copy, for one test, of two finished and postprocessed smoke runs (flag ok)."""
+    """A fresh copy, for one test, of two finished and postprocessed smoke runs (each with a mu_eff)."""
     return copy_campaign(spreading_campaign(tmp_path_factory), tmp_path)

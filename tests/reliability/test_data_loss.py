@@ -8,6 +8,7 @@ re-plan that narrows the grid (dropped done runs from runs.csv).
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -19,6 +20,7 @@ from campaign.layout import CampaignLayout
 from campaign.state import read_state
 from conftest import plan_smoke
 from postprocess.cli import main as postprocess
+from postprocess.spreading import USABLE_FLAGS
 from probes import SPREADING_GRID, SPREADING_SMOKE, dump_fingerprint, spread  # noqa: F401 (fixture)
 from specs import write_spec
 
@@ -108,7 +110,7 @@ def test_plan_out_never_overwrites_the_spec_it_reads(tmp_path, capsys):
 def test_a_postprocess_flag_never_replaces_good_results(spread, capsys):
     table, summaries = spread.results_table.read_bytes(), {
         run_id: spread.results_for_run(run_id).summary.read_bytes() for run_id in spread.run_ids()}
-    assert set(pd.read_csv(spread.results_table)["flag"]) == {"ok"}
+    assert set(pd.read_csv(spread.results_table)["flag"]) <= set(USABLE_FLAGS)  # good results: each with a mu_eff
     assert postprocess([str(spread.root), "--every", "1000"]) == 0
     assert "results/runs.csv is left as it was" in capsys.readouterr().out
     assert spread.results_table.read_bytes() == table
@@ -128,7 +130,7 @@ def test_runs_csv_keeps_done_runs_outside_the_current_grid(spread, tmp_path, cap
     rows = pd.read_csv(spread.results_table).set_index("run_id")
     assert list(rows.index) == [kept, dropped]
     assert rows.loc[kept, "in_grid"] and not rows.loc[dropped, "in_grid"]
-    assert rows.loc[dropped, "flag"] == "ok"
+    assert rows.loc[dropped, "flag"] in USABLE_FLAGS and math.isfinite(rows.loc[dropped, "mu_eff"])
 
 
 def test_a_planned_run_never_started_is_not_touched_by_the_rebuild(tmp_path, capsys):
