@@ -22,14 +22,16 @@ NOT_STARTED_CODES = {126: "could not be executed", 127: "was not found"}
 
 
 #: the kinetic energy at the end of settling, in units of M g d (layer mass, gravity, grain diameter), above
-#: which the bed is not at rest: measured 4e-9 to 4e-8 at 0.1-0.75 t_R (smoke and demo scenes), 2e-6 at
-#: 1.0 t_R and 1.5e-5 to 3e-5 at 1.1 t_R (numerical heating), grains lost from 1.2 t_R (docs/fidelity.md)
+#: which the bed is not at rest. Measured (docs/fidelity.md, smoke scene, 4 seeds each): 3e-9 to 2.4e-8 at
+#: 0.1-0.35 t_R; the same at 0.5-0.75 t_R but for one seed (3.5e-6, 2.7e-5: a rattling grain); 1.2e-6 to
+#: 3.3e-6 at 1.0 t_R and 1.2e-5 to 3.4e-5 at 1.1 t_R in every seed (numerical heating); demo scene 1e-8 to 3e-8
 REST_KINETIC_ENERGY_LIMIT = 1e-6
 #: the largest kinetic energy while shaking, in units of M (a w)^2 / 2, above which the run blew up
 #: (measured 1.1-1.6 when stable: the layer moves with the tray)
 SHAKING_KINETIC_ENERGY_LIMIT = 100.0
-#: grains were lost up to this timestep (in Rayleigh times of the smallest grain) in no stability run
-MEASURED_STABLE_TIMESTEP = 1.1
+#: grains were kept in every stability run up to this timestep (Rayleigh times of the smallest grain); at
+#: 1.1 t_R one seed of four lost grains, from 1.2 t_R every seed (docs/fidelity.md)
+MEASURED_STABLE_TIMESTEP = 1.0
 
 
 @dataclass(frozen=True)
@@ -60,8 +62,8 @@ class RunScales:
 
     def timestep_words(self) -> str:
         return (f"the timestep is probably too large: run.json plans {self.timestep_rayleigh:.3g} t_R of the smallest "
-                f"grain (grains were kept up to {MEASURED_STABLE_TIMESTEP:g} t_R in the stability runs, production "
-                f"stays at or below 0.5 t_R): lower timestep_rayleigh_fraction")
+                f"grain (the stability runs kept every grain up to {MEASURED_STABLE_TIMESTEP:g} t_R and lost grains "
+                f"from 1.1 t_R; production stays at or below 0.5 t_R): lower timestep_rayleigh_fraction")
 
 
 def energy_check(tail: ThermoTail, scales: RunScales) -> tuple[str | None, str | None]:

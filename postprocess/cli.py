@@ -1,6 +1,7 @@
 """The ``postprocess`` command line: parses arguments and calls :mod:`postprocess.pipeline`, nothing more.
 
-    postprocess campaign DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1] [--no-3d]
+    postprocess campaign DIR [--include-unfinished] [--force] [--bin-width-d 2] [--every 1]
+                             [--transient-tolerance 0.02] [--fit-window 1] [--no-3d]
     postprocess profiles FILE.csv --amplitude-mm A --frequency-hz F --out OUT [--grain-diameter-um 300]
     postprocess DIR ...            (the same as ``postprocess campaign DIR ...``: campaign is the default)
 
@@ -19,6 +20,7 @@ from campaign.exits import exit_with
 from campaign.layout import CampaignLayout
 from physics.grains import BIN_WIDTH_DIAMETERS
 from postprocess.pipeline import process_campaign, process_profiles
+from postprocess.spreading import TRANSIENT_TOLERANCE
 from postprocess.report import build_results
 
 #: The subcommand an argument list that names none runs (``postprocess DIR``).
@@ -69,6 +71,11 @@ def _parser() -> _Parser:
     p.add_argument("--bin-width-d", type=float, default=BIN_WIDTH_DIAMETERS,
                    help=f"bin width of h(x) in grain diameters (default {BIN_WIDTH_DIAMETERS:g})")
     p.add_argument("--every", type=int, default=1, help="read every N-th frame only (default 1)")
+    p.add_argument("--transient-tolerance", type=float, default=TRANSIENT_TOLERANCE,
+                   help=f"the fit starts where the profile is within this of the parabola (default "
+                        f"{TRANSIENT_TOLERANCE:g})")
+    p.add_argument("--fit-window", type=float, default=1.0,
+                   help="share of the frames after the transient the W^3 line is fitted to (default 1)")
     p.add_argument("--no-3d", dest="snapshots", action="store_false",
                    help="skip the 3D snapshots of each run (the slow part of the report; the ParaView series "
                         "and everything else are still written)")
@@ -120,7 +127,8 @@ class _Progress:
 
 def _run_campaign(args: argparse.Namespace) -> int:
     result = process_campaign(args.dir, include_unfinished=args.include_unfinished, force=args.force,
-                              bin_width_d=args.bin_width_d, every=args.every, progress=_Progress())
+                              bin_width_d=args.bin_width_d, every=args.every, progress=_Progress(),
+                              transient_tolerance=args.transient_tolerance, fit_window=args.fit_window)
     if not len(result.table):
         print(f"postprocess: no run of {args.dir} is done yet; run `campaign run {args.dir}` first "
               f"(or pass --include-unfinished)")

@@ -45,11 +45,12 @@ from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
 from postprocess.frames import DamagedDump, FrameTable, measure_frames
+from postprocess.overlaps import run_overlaps
 from postprocess.points import combine_points
-from postprocess.spreading import SpreadingResult, analyse_spreading
+from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 4
+ANALYSIS_VERSION = 5
 #: The columns of results/runs.csv, in order (docs/results.md says what each means).
 RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
                "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",
@@ -58,7 +59,7 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "packing_source", "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s",
                "profile_deviation", "residual_centre", "residual_edge", "section_drift", "volume_drift",
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
-               "height_start_m", "height_end_m"]
+               "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
 
 Progress = Callable[[str], None]
 #: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.parameters.
@@ -70,8 +71,19 @@ def _shown(value: Any) -> str:
     return f"{value:g}" if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else repr(value)
 
 
-def check_frame_options(bin_width_d: Any, every: Any) -> None:
-    """Raise :class:`SpecError` unless ``bin_width_d >= 1`` (grain diameters) and ``every`` is a whole number >= 1."""
+def check_frame_options(bin_width_d: Any, every: Any, transient_tolerance: Any = TRANSIENT_TOLERANCE,
+                        fit_window: Any = 1.0) -> None:
+    """Raise :class:`SpecError` unless ``bin_width_d >= 1`` (grain diameters), ``every`` is a whole number >= 1,
+    ``0 < transient_tolerance <= 0.5`` and ``0 < fit_window <= 1``."""
+    for option, value, high, meaning, default in (
+            ("--transient-tolerance", transient_tolerance, 0.5, "the largest deviation of the profile from the "
+             "parabola where the fit starts", TRANSIENT_TOLERANCE),
+            ("--fit-window", fit_window, 1.0, "the share of the frames after the transient that the W^3 line is "
+             "fitted to", 1.0)):
+        if not (isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and math.isfinite(value)
+                and 0 < value <= high):
+            raise SpecError(f"{option} {_shown(value)} is not allowed; it must be in (0, {high:g}] ({meaning}); "
+                            f"the default is {default:g}")
     if not (isinstance(bin_width_d, (int, float, np.number)) and not isinstance(bin_width_d, bool)
             and math.isfinite(bin_width_d) and bin_width_d >= 1.0):
         raise SpecError(f"--bin-width-d {_shown(bin_width_d)} is not allowed; it must be >= 1 grain diameter "
@@ -102,10 +114,14 @@ def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) ->
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
-def options_variant(bin_width_d: float, every: int) -> str | None:
-    """The name of the results folder of non-default options (``every4_bin3d``), or None for the defaults."""
+def options_variant(bin_width_d: float, every: int, transient_tolerance: float = TRANSIENT_TOLERANCE,
+                    fit_window: float = 1.0) -> str | None:
+    """The name of the results folder of non-default options (``every4_bin3d_tol0.05_window0.5``), or None for
+    the defaults."""
     parts = ([f"every{every}"] if every != 1 else []) + \
-        ([f"bin{bin_width_d:g}d"] if bin_width_d != BIN_WIDTH_DIAMETERS else [])
+        ([f"bin{bin_width_d:g}d"] if bin_width_d != BIN_WIDTH_DIAMETERS else []) + \
+        ([f"tol{transient_tolerance:g}"] if transient_tolerance != TRANSIENT_TOLERANCE else []) + \
+        ([f"window{fit_window:g}"] if fit_window != 1.0 else [])
     return "_".join(parts) or None
 
 
@@ -114,16 +130,21 @@ def _median(values: pd.Series) -> float:
     return float(finite.median()) if len(finite) else math.nan
 
 
-def analyse_run(table: FrameTable, si: dict[str, Any]) -> tuple[SpreadingResult, pd.DataFrame]:
+def analyse_run(table: FrameTable, si: dict[str, Any], transient_tolerance: float = TRANSIENT_TOLERANCE,
+                fit_window: float = 1.0) -> tuple[SpreadingResult, pd.DataFrame]:
     """The spreading law of one run and its spreading.csv table (the frames, with ``in_fit``)."""
     frames = table.frames.copy()
     result = analyse_spreading(frames["t_s"], frames["width_m"], frames["height_m"], frames["profile_deviation"],
                                frames["section_m2"], float(si["amplitude_m"]), float(si["frequency_hz"]),
                                width_fit_m=frames["width_fit_m"], grain_volume_m3=frames["grain_volume_m3"],
                                packing_fraction=frames["packing_fraction_core"],
-                               frames_per_period=int(si.get("frames_per_period", 1)), noise="integrated")
+                               frames_per_period=int(si.get("frames_per_period", 1)), noise="integrated",
+                               tolerance=transient_tolerance, fit_window=fit_window,
+                               grain_diameter_m=float(si["grain_diameter_m"]))
     start = result.transient_end_s
     frames["in_fit"] = frames["t_s"] >= start if math.isfinite(start) else False
+    if math.isfinite(start) and fit_window < 1.0 and result.n_frames_fitted:
+        frames["in_fit"] &= frames.index.isin(frames.index[frames["in_fit"]][:result.n_frames_fitted])
     return result, frames
 
 
@@ -242,7 +263,8 @@ def _failed_row(run_id: str, si: dict[str, Any] | None, flag: str, reason: str) 
 
 
 def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
-                force: bool = False, progress: Progress | None = None) -> tuple[dict[str, Any], bool]:
+                force: bool = False, progress: Progress | None = None, transient_tolerance: float = TRANSIENT_TOLERANCE,
+                fit_window: float = 1.0) -> tuple[dict[str, Any], bool]:
     """Process one run (or reuse its results); return its row and whether it was read again.
 
     Results of non-default options go to ``results/variants/<options>/`` (:func:`options_variant`).
@@ -251,12 +273,13 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1, and
     for a bin narrower than this run's largest grain (physics' :class:`~physics.errors.DomainError`).
     """
-    check_frame_options(bin_width_d, every)
+    check_frame_options(bin_width_d, every, transient_tolerance, fit_window)
     paths = layout.run(run_id)
-    results = layout.results_for_run(run_id, options_variant(bin_width_d, every))
+    results = layout.results_for_run(run_id, options_variant(bin_width_d, every, transient_tolerance, fit_window))
     out = results.root
     files = paths.dump_files()
-    options = {"bin_width_d": bin_width_d, "every": every}
+    options = {"bin_width_d": bin_width_d, "every": every, "transient_tolerance": transient_tolerance,
+               "fit_window": fit_window}
     fingerprint = _fingerprint(paths, files, options)
     summary_path = results.summary
     if not force and summary_path.is_file():
@@ -275,8 +298,12 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
         return _jsonable(row), True
     except DomainError as exc:  # physics refuses the options for these grains (a bin narrower than a grain)
         raise SpecError(str(exc)) from exc
-    result, frames = analyse_run(table, si)
+    result, frames = analyse_run(table, si, transient_tolerance, fit_window)
     row = run_row(run_id, si, table, result, frames)
+    overlaps = run_overlaps(files, si)
+    row.update(overlap_p99_d=overlaps.p99_d, overlap_max_d=overlaps.max_d)
+    if overlaps.soft:
+        row["reason"] = f"{row['reason']}; {overlaps.words()}"
     write_spreading_outputs(out, frames, result)
     profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
         columns=["t_s", "x_m", "h_m"])
@@ -284,6 +311,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     details = line_details(result)
     details.update({"packing_note": PACKING_NOTES.get(row["packing_source"], ""),
                     "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
+                    "transient_tolerance": transient_tolerance, "fit_window": fit_window,
                     "analysis_version": ANALYSIS_VERSION})
     atomic.write_json(summary_path, _jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
     return _jsonable(row), True
@@ -322,21 +350,24 @@ def _plain_progress(message: str) -> None:
 
 def process_campaign(directory: Path, *, include_unfinished: bool = False, force: bool = False,
                      bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
-                     progress: Progress | None = _plain_progress) -> CampaignResult:
+                     progress: Progress | None = _plain_progress, transient_tolerance: float = TRANSIENT_TOLERANCE,
+                     fit_window: float = 1.0, run_ids: list[str] | None = None) -> CampaignResult:
     """Process every finished run of the campaign in ``directory``; write results/runs.csv and results/points.csv.
 
-    Raises :class:`SpecError` for bad ``bin_width_d`` or ``every`` (see :func:`check_frame_options`)
-    before anything is read.
+    ``run_ids`` limits it to those runs (a ladder's analysis rung re-analyses its base rung's runs): the
+    tables then hold those runs only. Raises :class:`SpecError` for bad options (see
+    :func:`check_frame_options`) before anything is read.
     """
-    check_frame_options(bin_width_d, every)
+    check_frame_options(bin_width_d, every, transient_tolerance, fit_window)
     layout = CampaignLayout(Path(directory))
     if not layout.root.is_dir():
         raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
     planned = layout.run_ids()
     # done runs that a re-plan left out of the grid keep their row (marked in_grid False)
     stale = [run_id for run_id in layout.stale_run_ids() if read_state(layout.run(run_id)).state == DONE]
-    run_ids = planned + stale
-    variant = options_variant(bin_width_d, every)
+    wanted = set(run_ids) if run_ids is not None else None
+    run_ids = [r for r in planned + stale if wanted is None or r in wanted]
+    variant = options_variant(bin_width_d, every, transient_tolerance, fit_window)
     rows: list[dict[str, Any]] = []
     processed, reused, skipped = [], [], {}
     for position, run_id in enumerate(run_ids, start=1):
@@ -356,6 +387,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
         frame_progress = None if progress is None else (lambda m, label=label: progress(f"{label}: {m}"))
         try:
             row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
+                                     transient_tolerance=transient_tolerance, fit_window=fit_window,
                                      progress=frame_progress)
         except (LayoutError, OSError) as exc:  # this run's files only: the others go on
             reason = str(exc) if isinstance(exc, LayoutError) else f"cannot read {exc.filename}: {exc.strerror or exc}"

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from physics.linefit import LineFit, SlopeChange, fit_line, slope_change
-from physics.theory import dmu_dslope, mu_from_slope
+from physics.theory import dmu_dslope, gamma, mu_from_slope
 
 FloatArray = NDArray[np.float64]
 
@@ -62,7 +62,11 @@ LOCAL_MIN_FRAMES = 5
 LOCAL_WINDOW_SHARE = 0.15
 
 FLAGS = ("ok", "not_linear", "compacting", "no_spreading", "poor_fit", "transient_only", "too_few_frames",
-         "section_not_constant")
+         "section_not_constant", "thin_layer")
+#: A layer thinner than this many grain diameters where the fit starts is one or two grains deep: the parabola
+#: of Eq. (6) and its W^3 law do not describe it (``thin_layer``; docs/fidelity.md: in the smoke scene mu_eff
+#: read 0.91-0.94 at H = 1.1 d and 0.81-0.89 at 1.7-1.8 d, against 0.71-0.74 at 4 d, flagged ok before).
+THIN_LAYER_DIAMETERS = 2.0
 #: Flags that keep mu_eff: the line was measured, with a caveat the reason states.
 USABLE_FLAGS = ("ok", "not_linear", "compacting")
 
@@ -247,6 +251,25 @@ def classify(n_frames: int, n_fitted: int, line: LineFit, volume_drift: float = 
     return "ok", "spreads as W^3 ~ t"
 
 
+def _threshold_words(line: LineFit, section_m2: float, frequency_hz: float, amplitude_m: float) -> str:
+    """Why a slope within :data:`SPREADING_SIGMAS` standard errors of zero pins no mu_eff, and what it still says.
+
+    Near the threshold Gamma/mu -> 1 the slope falls to zero while its noise does not: mu_eff is then only
+    bounded, between the friction of the slope :data:`SPREADING_SIGMAS` standard errors up and Gamma itself
+    (docs/fidelity.md, "The inversion near the threshold").
+    """
+    words = (f"dW^3/dt = {line.slope:.3g} +/- {line.slope_stderr:.2g} m^3/s is not above {SPREADING_SIGMAS:g} "
+             f"standard errors")
+    gamma_value = float(gamma(amplitude_m, frequency_hz))
+    upper_slope = line.slope + SPREADING_SIGMAS * line.slope_stderr
+    low = _mu(upper_slope, section_m2, frequency_hz, amplitude_m) if math.isfinite(upper_slope) else math.nan
+    if math.isfinite(low):
+        return (f"{words}: mu_eff >= {low:.3f} (the friction of the slope {SPREADING_SIGMAS:g} standard errors up), "
+                f"up to Gamma = {gamma_value:.3f} where spreading stops: near the threshold Gamma/mu = 1 the slope "
+                f"no longer pins it")
+    return f"{words}: mu >= Gamma = {gamma_value:.3f} is all it says"
+
+
 def _mu(slope: float, section_m2: float, frequency_hz: float, amplitude_m: float) -> float:
     if not (math.isfinite(slope) and slope > 0 and math.isfinite(section_m2)):
         return math.nan
@@ -264,7 +287,8 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, p
                       section_m2: ArrayLike | float, amplitude_m: float, frequency_hz: float, *,
                       width_fit_m: ArrayLike | None = None, grain_volume_m3: ArrayLike | None = None,
                       packing_fraction: ArrayLike | None = None, frames_per_period: int = 1, noise: str = "auto",
-                      min_frames: int = MIN_FRAMES, tolerance: float = TRANSIENT_TOLERANCE) -> SpreadingResult:
+                      min_frames: int = MIN_FRAMES, tolerance: float = TRANSIENT_TOLERANCE,
+                      fit_window: float = 1.0, grain_diameter_m: float | None = None) -> SpreadingResult:
     """The W^3 law of one run: transient, slope with an honest error, R^2, mu_eff, its drift and systematics, flag.
 
     Parameters
@@ -292,6 +316,12 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, p
         Fewest frames for a slope.
     tolerance : float
         Profile-deviation tolerance of the transient (dimensionless).
+    fit_window : float
+        Share of the frames after the transient that the line is fitted to, from the transient on, in
+        ``(0, 1]`` (a ladder's analysis knob: how much of the shaking the fit needs).
+    grain_diameter_m : float, optional
+        The grain diameter ``d`` (m): a layer thinner than :data:`THIN_LAYER_DIAMETERS` ``d`` where the
+        fit starts is flagged ``thin_layer`` and gets no ``mu_eff``.
 
     Returns
     -------
@@ -309,6 +339,9 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, p
     w0 = float(w[finite][0]) if n_frames else math.nan
     start = transient_end_index(np.where(finite, profile_deviation, np.nan), tolerance) if n_frames else None
     used = finite & (np.arange(n) >= start) if start is not None else np.zeros(n, dtype=bool)
+    if fit_window < 1.0:
+        after = np.flatnonzero(used)
+        used[after[max(1, math.ceil(fit_window * after.size)):]] = False
     transient_end = float(t[start]) if start is not None else math.nan
     tu, wu, hu = t[used], w[used], h[used]
     block = max(1, int(frames_per_period))
@@ -324,6 +357,13 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, p
     section_drift = relative_drift(sections[used])
     flag, reason = classify(n_frames, int(tu.size), line, volume_drift, packing_drift, change, section_drift,
                             min_frames)
+    if flag == "no_spreading":
+        reason = _threshold_words(line, section, frequency_hz, amplitude_m)
+    if flag in USABLE_FLAGS and grain_diameter_m and hu.size and hu[0] < THIN_LAYER_DIAMETERS * grain_diameter_m:
+        flag, reason = "thin_layer", (f"the layer is {hu[0] / grain_diameter_m:.2f} d thick where the fit starts "
+                                      f"(below {THIN_LAYER_DIAMETERS:g} d): one or two grains deep, the parabola of "
+                                      f"Eq. (6) and its W^3 law do not describe it; mu_eff is withheld: raise "
+                                      f"section_mm2 or narrow the box")
     mu = mu_err = math.nan
     drift = drift_err = math.nan
     systematics = Systematics()

@@ -162,7 +162,7 @@ def test_no_spreading_gives_no_number():
     result = analyse_spreading(t, width, np.full(t.size, 3e-3), np.zeros(t.size), S, A, F)
     assert result.flag == "no_spreading"
     assert math.isnan(result.mu_eff) and math.isnan(result.mu_eff_stderr)
-    assert "mu >= Gamma" in result.reason
+    assert "mu_eff >= 1.229" in result.reason and "up to Gamma = 1.230 where spreading stops" in result.reason
 
 
 @pytest.mark.parametrize("n_frames", [2, 4, 5])

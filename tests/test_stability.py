@@ -1,12 +1,16 @@
 """Where the DEM fails, and that the tool says so (docs/fidelity.md, "Stability maps").
 
-Measured on the smoke scene (372 grains): grains are kept up to 1.1 t_R of the smallest grain, but
-from 1.0 t_R the bed does not come to rest (kinetic energy 1e-6 to 3e-5 M g d at the end of settling,
-4e-9 to 4e-8 at 0.1-0.75 t_R); from 1.2 t_R grains fly out of the box while settling and LIGGGHTS
-stops with "Lost atoms: original N current N", whose counts are not the grains'.
+Measured on the smoke scene (372 grains, 4 seeds per timestep): every grain is kept up to 1.0 t_R of the
+smallest grain, one seed of four loses grains at 1.1 t_R and every seed from 1.2 t_R, while settling, when
+LIGGGHTS stops with "Lost atoms: original N current N", whose counts are not the grains'. From 1.0 t_R the
+bed does not come to rest (kinetic energy 1.2e-6 to 3.4e-5 M g d at the end of settling, 3e-9 to 2.4e-8 at
+0.1-0.35 t_R). Seed 0 keeps its grains at 1.1 t_R (LIGGGHTS on one rank repeats a run exactly).
 """
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from campaign.cli import main
@@ -82,3 +86,109 @@ def test_a_done_run_records_the_cpu_seconds_it_cost(timestep_map):
     # CPU time (wait4 of LIGGGHTS) is what the ladder charts: wall time on a loaded machine is not a cost
     for state in _states(timestep_map).values():
         assert state.cpu_s is not None and 0 < state.cpu_s <= state.core_s + 0.5
+
+
+@pytest.mark.parametrize("ratio", [0.9, 0.99, 1.0, 1.01, 1.1, 1.5, 2.0])
+def test_continuum_step_map_the_checkerboard_grows_as_one_minus_twice_the_step_ratio(ratio):
+    # The explicit scheme's limit dt_max = dx^2 / (4 U h_max): the checkerboard mode of a flat layer is multiplied
+    # by |1 - 2 dt/dt_max| per step (docs/fidelity.md), so it decays below the limit and grows above it, and the
+    # prediction says so (blew_up) once the maximum principle breaks.
+    from physics import continuum
+    from physics.grid import cell_centres
+    from physics.theory import spreading_coefficient_m_s
+    amplitude_m, frequency_hz, mu, h0, steps = 0.39e-3, 28.0, 0.6, 2e-3, 20
+    x = cell_centres(0.02, 64)
+    sign = (-1.0) ** np.arange(x.size)
+    h = h0 * (1 + 1e-10 * sign)
+    limit = continuum.stable_time_step_s(x[1] - x[0], float(spreading_coefficient_m_s(mu, amplitude_m, frequency_hz)),
+                                         float(h.max()))
+    prediction = continuum.spread(x, h, [0.0, steps * ratio * limit * (1 - 1e-12)], amplitude_m, frequency_hz, mu,
+                                  stability_control=False, time_step_s=ratio * limit)
+    assert prediction.steps == steps
+    inner = slice(8, 56)  # away from the closed ends
+    checkerboard = np.mean((prediction.height_m[-1][inner] - h0) * sign[inner]) / h0
+    assert abs(checkerboard / 1e-10) ** (1 / steps) == pytest.approx(abs(1 - 2 * ratio), abs=1e-3)
+    assert prediction.blew_up == (ratio >= 1.1)  # at 1.01 the mode grows 1.5x in 20 steps: below round-off
+    controlled = continuum.spread(x, h, [0.0, steps * ratio * limit], amplitude_m, frequency_hz, mu,
+                                  time_step_s=ratio * limit)
+    assert not controlled.blew_up and controlled.height_m.max() <= h.max()
+
+
+SOFT = ('preset = "smoke"\nshake_s = 0.04\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
+        '[ladder]\nyoungs_modulus_pa = [1e4]\nbeyond_limits = ["youngs_modulus_pa"]\n')
+
+
+@pytest.fixture(scope="module")
+def modulus_map(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
+    """The smoke scene at the default 5e6 Pa and at 1e4 Pa (below the production floor of 1e5 Pa), run once."""
+    folder = tmp_path_factory.mktemp("moduli")
+    (folder / "ladder.toml").write_text(SOFT)
+    assert main(["plan", str(folder / "ladder.toml"), "--out", str(folder / "camp")]) == 0
+    assert main(["run", str(folder / "camp"), "--jobs", "2"]) == 0
+    return CampaignLayout(folder / "camp")
+
+
+@pytest.mark.liggghts
+def test_grains_softer_than_the_production_floor_overlap_by_percents_and_are_reported(modulus_map):
+    from postprocess.overlaps import OVERLAP_LIMIT_D, run_overlaps
+    overlaps = {}
+    for run_id in modulus_map.run_ids():
+        paths = modulus_map.run(run_id)
+        si = paths.read_run_json()["si"]
+        overlaps[si["youngs_modulus_pa"]] = run_overlaps(paths.dump_files(), si)
+    soft, default = overlaps[1e4], overlaps[5e6]
+    # measured (docs/fidelity.md): p99 4.5-5.0% of d at 1e4 Pa, 0.2-0.3% at 5e6 Pa
+    assert soft.p99_d > 1.5 * OVERLAP_LIMIT_D and default.p99_d < 0.25 * OVERLAP_LIMIT_D
+    assert soft.soft and not default.soft and default.words() == ""
+    assert soft.words().startswith("soft contacts: 1% of the grain contacts overlap by more than")
+    assert "raise youngs_modulus_pa" in soft.words()
+
+
+def test_near_the_threshold_the_slope_is_lost_in_its_noise_but_the_friction_is_pinned_by_gamma():
+    # the inversion of Eq. (8) as Gamma/mu -> 1 at a fixed slope noise (3% of the slope at Gamma/mu = 1.8, the
+    # demo's): the slope's relative error grows without bound, the error bar of mu does not (docs/fidelity.md)
+    from physics.theory import dmu_dslope, gamma, slope_from_mu
+    section_m2, frequency_hz, amplitude_m = 24e-6, 28.0, 0.39e-3
+    big_gamma = float(gamma(amplitude_m, frequency_hz))
+    noise = 0.03 * float(slope_from_mu(big_gamma / 1.8, section_m2, frequency_hz, amplitude_m))
+    relative_slope_error, relative_bar = {}, {}
+    for ratio in (3.0, 1.8, 1.3, 1.1, 1.05, 1.02):
+        mu = big_gamma / ratio
+        slope = float(slope_from_mu(mu, section_m2, frequency_hz, amplitude_m))
+        relative_slope_error[ratio] = noise / slope
+        relative_bar[ratio] = abs(float(dmu_dslope(slope, section_m2, frequency_hz, amplitude_m))) * noise / mu
+    assert relative_slope_error[1.02] > 20 * relative_slope_error[1.8]  # 0.79 against 0.03
+    # the bar: 0.8% at Gamma/mu = 3, 2.0% at 1.8, then falling slowly to 1.6% at 1.02
+    assert all(0.005 < bar < 0.025 for bar in relative_bar.values())
+    assert relative_bar[1.02] < relative_bar[1.3] < relative_bar[1.8]
+
+
+def test_a_slope_lost_in_its_noise_is_reported_with_the_bounds_of_mu():
+    from physics.theory import gamma, mu_from_slope
+    from postprocess.spreading import analyse_spreading
+    rng = np.random.default_rng(11)
+    amplitude_m, frequency_hz, section_m2 = 0.25e-3, 28.0, 10e-6
+    t = np.linspace(0.0, 0.25, 30)
+    w3 = 0.012**3 + 2e-7 * t + np.cumsum(4e-8 * rng.standard_normal(t.size))  # a faint slope in integrated noise
+    result = analyse_spreading(t, np.cbrt(w3), np.full(t.size, 1e-3), np.zeros(t.size), section_m2, amplitude_m,
+                               frequency_hz, noise="integrated")
+    assert result.flag == "no_spreading" and math.isnan(result.mu_eff)
+    upper = result.line.slope + 2 * result.line.slope_stderr
+    low = float(mu_from_slope(upper, section_m2, frequency_hz, amplitude_m))
+    assert f"mu_eff >= {low:.3f} (the friction of the slope 2 standard errors up)" in result.reason
+    assert f"up to Gamma = {float(gamma(amplitude_m, frequency_hz)):.3f} where spreading stops" in result.reason
+
+
+def test_a_layer_one_or_two_grains_deep_gets_no_friction():
+    from postprocess.spreading import THIN_LAYER_DIAMETERS, analyse_spreading
+    d, amplitude_m, frequency_hz, section_m2 = 300e-6, 0.39e-3, 28.0, 10e-6
+    t = np.linspace(0.0, 0.25, 30)
+    width = np.cbrt(0.012**3 + 3e-5 * t)
+    for height_d, flag in ((1.5, "thin_layer"), (3.0, "ok")):
+        result = analyse_spreading(t, width, np.full(t.size, height_d * d), np.zeros(t.size), section_m2,
+                                   amplitude_m, frequency_hz, grain_diameter_m=d)
+        assert result.flag == flag
+        assert math.isnan(result.mu_eff) == (height_d < THIN_LAYER_DIAMETERS)
+    assert "the layer is 1.50 d thick where the fit starts (below 2 d)" in analyse_spreading(
+        t, width, np.full(t.size, 1.5 * d), np.zeros(t.size), section_m2, amplitude_m, frequency_hz,
+        grain_diameter_m=d).reason
