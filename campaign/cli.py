@@ -77,6 +77,30 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wait", type=float, default=60.0, metavar="S",
                    help="seconds to wait for the cancelled tasks to end (default 60)")
 
+    # --- ladder: studies.ladder -------------------------------------------------------------------
+    p = sub.add_parser("ladder", help="one driving point over a ladder of fidelity settings: cost against error",
+                       description="Plan, run and analyse one driving point over a ladder of fidelity settings, "
+                                   "each rung one knob changed, seed replicates on every rung; the continuum model "
+                                   "is the cheapest rung. Writes DIR/ladder.csv and DIR/ladder.png.")
+    p.add_argument("spec", type=Path, help="the base spec: its scalars are the base rung")
+    p.add_argument("--point", required=True, metavar="A_MM,F_HZ,S_MM2", help="the driving point, e.g. 0.39,28,24")
+    p.add_argument("--knob", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="a knob and its rung values, repeatable (spec keys youngs_modulus_pa, "
+                        "timestep_rayleigh_fraction, slice_width_d, size_bins, frames_per_period, shake_s, settle_s, "
+                        "frame; analysis options bin_width_d, transient_tolerance, fit_window)")
+    p.add_argument("--replicates", type=int, default=3, help="seed replicates per rung (default 3)")
+    p.add_argument("--out", type=Path, required=True, help="the ladder's campaign folder")
+    p.add_argument("--plan-only", action="store_true",
+                   help="plan only (then campaign submit DIR; the same command again analyses)")
+    p.add_argument("--beyond-limits", action="store_true",
+                   help="a stability study: knob values beyond the production range, up to the study limits")
+    p.add_argument("--mu", type=float, default=None,
+                   help="the friction the continuum rung assumes (default: campaign predict's, 0.7)")
+    p.add_argument("--tolerance", type=float, default=0.05,
+                   help="relative error in mu_eff a chosen default may make (default 0.05)")
+    p.add_argument("--jobs", type=int, default=None, help="runs at a time (default: cores / ranks)")
+    p.add_argument("--ranks", type=int, default=1, help="MPI ranks per run")
+
     # --- predict: campaign.predict ----------------------------------------------------------------
     p = sub.add_parser("predict", help="continuum-model W(t) and W^3 slope for every planned run")
     p.add_argument("dir", type=Path)
@@ -148,12 +172,41 @@ def _dispatch(args: argparse.Namespace) -> int:
         cancelled = cancel_campaign(args.dir, wait_s=args.wait)
         print(cancelled.summary(CampaignLayout(args.dir)))
         return 0
+    if args.command == "ladder":
+        return _ladder(args)
     if args.command == "predict":
         from campaign.predict import predict_campaign, print_prediction_summary
         predictions = predict_campaign(args.dir, mu=args.mu)
         print_prediction_summary(predictions, args.dir)
         return 0
     raise SpecError(f"command {args.command!r} is not implemented yet")
+
+
+def _ladder(args: argparse.Namespace) -> int:
+    from campaign.layout import CampaignLayout
+    from campaign.plan import print_plan_summary
+    from campaign.pool import run_campaign
+    from campaign.progress import make_reporter
+    from studies.ladder import make_request, plan_ladder
+    from studies.ladder_analysis import analyse_ladder, format_ladder
+    request = make_request(args.point, args.knob, replicates=args.replicates, beyond_limits=args.beyond_limits,
+                           mu=args.mu, tolerance=args.tolerance)
+    summary = plan_ladder(args.spec, request, args.out)
+    print_plan_summary(summary)
+    layout = CampaignLayout(args.out)
+    if args.plan_only:
+        print(f"planned the ladder in {args.out}: submit it with `campaign submit {args.out}`, then run this "
+              f"command again (without --plan-only) to analyse it")
+        return 0
+    if layout.scheduler.is_file():
+        print(f"{args.out} was submitted to a scheduler (scheduler.json): nothing is run here; "
+              f"`campaign status {args.out}` shows the runs, and what is done is analysed now")
+    else:
+        run_campaign(layout, jobs=args.jobs, ranks=args.ranks, reporter=make_reporter())
+    result = analyse_ladder(layout, progress=None)
+    print(format_ladder(result.table))
+    print(f"wrote {result.table_path} and {', '.join(str(p) for p in result.chart_paths)}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -11,6 +11,9 @@
       prediction.csv       continuum-model W^3 slope and required shaking per run (campaign predict)
       predictions/<run_id>.csv   continuum-model W(t), H(t) of each run
       cluster.toml         the cluster profile of this campaign (optional; campaign submit)
+      ladder.json          a ladder's request: point, knobs, replicates (campaign ladder; studies.ladder)
+      ladder.csv           one row per rung of a ladder: cost, mu_eff, its spread, its error (campaign ladder)
+      ladder.png, ladder.svg   the ladder's chart: cost against error, the Pareto front, the chosen defaults
       jobs/submit-<n>.sh   the n-th job script campaign submit wrote (1, 2, ...)
       jobs/logs/<job>_<task>.out|.err   stdout and stderr of each scheduler task
       .campaign.lock       held while a runner claims runs
@@ -55,6 +58,9 @@ PREDICTION = "prediction.csv"
 PREDICTIONS = "predictions"
 CLUSTER_PROFILE = "cluster.toml"
 JOBS = "jobs"
+LADDER_RECORD = "ladder.json"
+LADDER_TABLE = "ladder.csv"
+LADDER_CHART = "ladder"
 LOCK = ".campaign.lock"
 RUNS = "runs"
 RESULTS = "results"
@@ -245,6 +251,17 @@ class CampaignLayout:
     @property
     def cluster_profile(self) -> Path:
         return self.root / CLUSTER_PROFILE
+
+    @property
+    def ladder_record(self) -> Path:
+        return self.root / LADDER_RECORD
+
+    @property
+    def ladder_table(self) -> Path:
+        return self.root / LADDER_TABLE
+
+    def ladder_chart(self, suffix: str = ".png") -> Path:
+        return self.root / f"{LADDER_CHART}{suffix}"
 
     @property
     def jobs_dir(self) -> Path:
