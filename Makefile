@@ -22,7 +22,9 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 help:
 	@echo "make demo   - install what is missing, run the demo campaign, print where the report is"
 	@echo "make test   - install what is missing, run the test suite"
-	@echo "make bench  - the benchmarks in bench/ (each prints ratios against a baseline run beside it)"
+	@echo "make bench  - the benchmarks in bench/ (each prints ratios against a baseline run beside it);"
+	@echo "              bench/ratios.py first: planning 10,000 runs, reading dumps, postprocessing and the"
+	@echo "              continuum model against LIGGGHTS"
 
 deps: debs venv
 
@@ -60,6 +62,7 @@ demo: deps
 	@echo "report: $(abspath $(DEMO_DIR))/results/report.html"
 
 bench: deps
+	$(BIN)/python bench/ratios.py
 	$(BIN)/python bench/theory.py
 	$(BIN)/python bench/dump_read.py
 	$(BIN)/python bench/dump_read.py --gzip
