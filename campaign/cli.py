@@ -41,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", nargs="+", metavar="RUN_ID", default=[],
                    help="discard these runs' outputs (done, damaged or failed) and run them again")
     p.add_argument("--timeout", type=float, default=None, help="seconds per run")
+    p.add_argument("--allow-edited", action="store_true",
+                   help="run decks edited since they were planned (each such run records deck_edited)")
     p.add_argument("--json-progress", action="store_true")
 
     p = sub.add_parser("status", help="the state of every run")
@@ -134,13 +136,14 @@ def _dispatch(args: argparse.Namespace) -> int:
                             "run `campaign run DIR --rerun RUN_ID` on the login node")
         if args.task_index is not None:
             outcome = run_task(layout, args.task_index, ranks=args.ranks, timeout_s=args.timeout,
-                               retry_failed=args.retry_failed, expect_run_id=args.expect_run_id)
+                               retry_failed=args.retry_failed, expect_run_id=args.expect_run_id,
+                               allow_edited=args.allow_edited)
             print(f"{outcome.run_id}: {outcome.state.state}"
                   f"{': ' + (outcome.state.reason or '') if outcome.ran else ' (' + outcome.note + ')'}")
             return 1 if outcome.ran and outcome.state.state != "done" else 0
         result = run_campaign(layout, jobs=args.jobs, ranks=args.ranks, only=args.only,
                               retry_failed=args.retry_failed, timeout_s=args.timeout, rerun=args.rerun,
-                              reporter=make_reporter(json_lines=args.json_progress))
+                              allow_edited=args.allow_edited, reporter=make_reporter(json_lines=args.json_progress))
         return 1 if result.ran("failed") or result.damaged else 0
     if args.command == "status":
         from campaign.layout import CampaignLayout

@@ -42,7 +42,9 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -74,8 +76,15 @@ STATE = "state.json"
 SCREEN = "screen.txt"
 LOG = "log.liggghts"
 DUMPS = "dumps"
+#: What a run id is made of: it names a folder in runs/ (campaign.plan.make_run_id writes such ids)
+RUN_ID = re.compile(r"[A-Za-z0-9_.+\-]{1,200}")
 #: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
 DUMP_PATTERN = "dumps/dump.*.txt"
+
+
+def deck_sha256(text: str) -> str:
+    """The hash of a deck's text, as run.json's ``provenance.deck_sha256`` records it at plan time."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -129,6 +138,16 @@ class RunPaths:
             except (IndexError, ValueError):
                 return -1
         return sorted(self.dumps.glob("dump.*.txt*"), key=step)
+
+    def deck_edit(self) -> tuple[str, str] | None:
+        """(planned hash, hash now) when the deck differs from the one run.json records, else None (also when
+        run.json records no hash: a plan made before decks were hashed)."""
+        try:
+            planned = self.read_run_json().get("provenance", {}).get("deck_sha256")
+            now = deck_sha256(self.deck.read_text(encoding="utf-8"))
+        except (LayoutError, AttributeError, OSError, UnicodeDecodeError):
+            return None
+        return None if not isinstance(planned, str) or planned == now else (planned, now)
 
     def read_run_json(self) -> dict[str, Any]:
         """run.json as a dictionary; :class:`LayoutError` naming the file if it is missing or damaged."""
@@ -354,20 +373,34 @@ class CampaignLayout:
         self.require()
         again = (f"it is written by `campaign plan`, so something else changed it: delete it and plan the "
                  f"campaign again (campaign plan SPEC --out {self.root})")
-        with self.manifest.open(newline="", encoding="utf-8") as handle:
-            reader = csv.reader(handle)
-            header = next(reader, None)
-            if not header or "run_id" not in header:
-                raise LayoutError(f"{self.manifest}: the header {','.join(header or [])!r} has no run_id "
-                                  f"column; {again}")
-            rows = []
-            for row in reader:
-                if not row:  # a blank line
-                    continue
-                if len(row) != len(header):
-                    raise LayoutError(f"{self.manifest} line {reader.line_num}: {len(row)} cells where the header "
-                                      f"has {len(header)} (the file is truncated or damaged); {again}")
-                rows.append(dict(zip(header, row)))
+        try:
+            with self.manifest.open(newline="", encoding="utf-8") as handle:
+                reader = csv.reader(handle)
+                header = next(reader, None)
+                if not header or "run_id" not in header:
+                    raise LayoutError(f"{self.manifest}: the header {','.join(header or [])!r} has no run_id "
+                                      f"column; {again}")
+                rows = []
+                seen: set[str] = set()
+                for row in reader:
+                    if not row:  # a blank line
+                        continue
+                    if len(row) != len(header):
+                        raise LayoutError(f"{self.manifest} line {reader.line_num}: {len(row)} cells where the "
+                                          f"header has {len(header)} (the file is truncated or damaged); {again}")
+                    record = dict(zip(header, row))
+                    run_id = record["run_id"]
+                    if not RUN_ID.fullmatch(run_id) or run_id in (".", ".."):
+                        raise LayoutError(f"{self.manifest} line {reader.line_num}: run_id {run_id[:60]!r} is not "
+                                          f"a run id (letters, digits and _ . + - only: it names a folder in "
+                                          f"runs/); {again}")
+                    if run_id in seen:
+                        raise LayoutError(f"{self.manifest} line {reader.line_num}: run_id {run_id!r} appears "
+                                          f"twice; {again}")
+                    seen.add(run_id)
+                    rows.append(record)
+        except (UnicodeDecodeError, csv.Error) as exc:  # binary junk, a NUL byte, a cell of megabytes
+            raise LayoutError(f"{self.manifest} is not a readable CSV ({exc}); {again}") from exc
         if not rows:
             raise LayoutError(f"{self.manifest} holds a header but no runs (a plan has at least one); {again}")
         return rows

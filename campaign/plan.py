@@ -18,7 +18,7 @@ from typing import Any, TextIO
 from campaign import __version__
 from campaign.atomic import write_if_changed, write_json
 from campaign.calibrate import measured_throughput
-from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout
+from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
 from campaign.errors import LayoutError, SpecError
 from campaign.friction import expected_friction, measured_runs
 from campaign.parameters import BY_KEY, PARAMETERS
@@ -108,7 +108,8 @@ def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: floa
         record = {"run_id": run_id, "parameters": params, "si": si, "derived": scene.derived_record(),
                   "choices": scene.choices, "warnings": scene.warnings,
                   "provenance": {"spec_sha256": spec_sha, "package_version": __version__,
-                                 "template_sha256": template_sha, "liggghts_version": ligg_version}}
+                                 "template_sha256": template_sha, "liggghts_version": ligg_version,
+                                 "deck_sha256": deck_sha256(deck)}}
         overrides = study_overrides(params)
         if overrides:
             record["study_overrides"] = overrides

@@ -18,8 +18,8 @@ from campaign.calibrate import write_calibration
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
-from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, kept_finished,
-                             run_one, select_run_ids, settle_rebuilt, stop_on_signals)
+from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, edited_ok,
+                             kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
 from campaign.state import DAMAGED, DONE, FAILED, RunState, hostname, read_state, utc_now
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
@@ -121,17 +121,18 @@ class _Watch:
 def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int = 1,
                  only: Sequence[str] | None = None, retry_failed: bool = False, timeout_s: float | None = None,
                  reporter: Reporter | None = None, stop: StopRequest | None = None,
-                 poll_s: float = POLL_S, rerun: Sequence[str] = ()) -> CampaignResult:
+                 poll_s: float = POLL_S, rerun: Sequence[str] = (), allow_edited: bool = False) -> CampaignResult:
     """Run the campaign's unfinished runs, ``jobs`` at a time with ``ranks`` MPI ranks each.
 
     Done runs are left alone, failed ones too unless ``retry_failed`` (interrupted runs are always
     taken up again), and runs that another live runner holds are skipped. A run whose state file is
     damaged is recorded ``done`` again when its outputs show it finished (the damaged file kept beside),
     else it is left alone as ``damaged``; the runs named in ``rerun`` (done, damaged or failed) have
-    their outputs discarded and run again: nothing else ever discards a run's outputs. SIGINT/SIGTERM stop every
+    their outputs discarded and run again: nothing else ever discards a run's outputs. A deck edited since
+    it was planned is refused (cause ``edited_deck``) unless ``allow_edited``. SIGINT/SIGTERM stop every
     run of this call cleanly (they end ``failed``, cause ``interrupted``) and no further run starts. A run
     whose files are missing or damaged fails on its own (cause ``missing_deck``, or ``runner_error``
-    naming the file) and the others go on; a bug in one run stops the others and is raised. Writes
+    naming the file), as does one whose folder cannot be written, and the others go on; a bug in one run stops the others and is raised. Writes
     calibration.json.
     """
     check_run_options(jobs=jobs, ranks=ranks, timeout_s=timeout_s)
@@ -154,7 +155,8 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
             result.damaged.append(run_id)
             reporter.event(DAMAGED, run_id, states[run_id].reason or "", CampaignSnapshot(total=len(run_ids)))
     todo = [run_id for run_id in run_ids
-            if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named) is None]
+            if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named,
+                             edited_ok=edited_ok(layout.run(run_id), allow_edited)) is None]
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))
     work = {rid: _number(rows[rid], "n_particles") * _number(rows[rid], "n_steps") for rid in todo}
     n_steps = {rid: int(_number(rows[rid], "n_steps")) for rid in todo}
@@ -170,10 +172,17 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
         try:
             outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed,
                               rerun_done=run_id in named, stop=stop, on_start=watch.started, on_step=watch.step,
-                              poll_s=poll_s)
+                              poll_s=poll_s, allow_edited=allow_edited)
         except LayoutError as exc:  # a damaged file of this run only: it fails, the others go on
             outcome = RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(),
                                                         cause="runner_error", reason=str(exc), finished_at=utc_now()))
+        except OSError as exc:  # its folder cannot be written (permissions, a full disk): it fails, the others go on
+            where = exc.filename or layout.run(run_id).root
+            outcome = RunOutcome(run_id, True, RunState(
+                run_id=run_id, state=FAILED, host=hostname(), cause="runner_error", finished_at=utc_now(),
+                reason=f"cannot write {where}: {exc.strerror or exc}; check the permissions of "
+                       f"{layout.run(run_id).root} and the free space of its disk (nothing could be recorded "
+                       f"there, so the next campaign run takes the run up again)"))
         except BaseException as exc:  # a bug: run_one recorded it in the run's state; stop the other runs too
             with watch.lock:
                 errors.append(exc)

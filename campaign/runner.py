@@ -9,6 +9,7 @@ folder never run the same run and never wait on each other's runs.
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -25,14 +26,14 @@ from filelock import FileLock, Timeout
 
 from campaign import shell
 from campaign.calibrate import write_calibration
-from campaign.errors import RunError, SpecError
+from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
 from campaign.recovery import rerun_hint
-from campaign.state import (DAMAGED, DONE, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING, START_TIME_TOLERANCE_S,
-                            RunState, hostname, missing_input, orphan_child_alive, other_host, own_identity,
-                            process_started, read_state, recorded_state, same_process_alive, stale_reason, utc_now,
-                            write_state)
+from campaign.state import (DAMAGED, DONE, EDITED_DECK, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING,
+                            START_TIME_TOLERANCE_S, RunState, hostname, missing_input, orphan_child_alive, other_host,
+                            own_identity, process_started, read_state, recorded_state, same_process_alive,
+                            stale_reason, utc_now, write_state)
 from campaign.verdict import RunScales, Verdict, judge
 
 __all__ = ["RunOutcome", "StopRequest", "claim_lock", "judge", "kept_finished", "run_one", "run_task",
@@ -121,13 +122,15 @@ def claim_lock(layout: CampaignLayout) -> Iterator[None]:
                        f"`campaign run` on {layout.root} is stuck, remove the lock file and run again") from exc
 
 
-def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False) -> str | None:
+def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False,
+                  edited_ok: bool = False) -> str | None:
     """Why a finished run is not to be run again, or None.
 
     Done and damaged runs are kept unless ``rerun_done`` (the user named the run: ``--rerun RUN_ID``, the
     only way a run's outputs are discarded), failed ones unless ``retry_failed``; a run that was
-    interrupted, or could not start (missing deck or program, edited deck), was not at fault and is always
-    taken up again (:data:`~campaign.state.RETAKEN_CAUSES`).
+    interrupted, or could not start (missing deck or program), was not at fault and is always taken up
+    again (:data:`~campaign.state.RETAKEN_CAUSES`), and one refused for an edited deck is taken up again
+    when ``edited_ok`` (its deck is as planned again, or ``--allow-edited``).
     """
     if rerun_done:
         return None
@@ -135,9 +138,22 @@ def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = Fal
         return f"already done; `campaign run DIR --rerun {state.run_id}` discards its results and runs it again"
     if state.state == DAMAGED:
         return state.reason or "its state file is damaged"
-    if state.state == FAILED and not (retry_failed or state.cause in RETAKEN_CAUSES):
+    if state.state == FAILED and not (retry_failed or state.cause in RETAKEN_CAUSES
+                                      or state.cause == EDITED_DECK and edited_ok):
         return f"failed before ({state.reason}); pass --retry-failed to run it again"
     return None
+
+
+def edited_ok(paths: RunPaths, allow_edited: bool) -> bool:
+    """Whether a run may start with its deck as it is: ``--allow-edited``, or the deck is as planned."""
+    return allow_edited or paths.deck_edit() is None
+
+
+def _edit_refusal(paths: RunPaths, edit: tuple[str, str]) -> str:
+    planned, now = edit
+    return (f"{paths.deck} is not the deck that was planned (sha256 {now[:12]}..., run.json records "
+            f"{planned[:12]}...): it was edited after `campaign plan`; plan again to restore it, or pass --allow-edited to run it as "
+            f"it is (the run then records deck_edited)")
 
 
 def settle_rebuilt(layout: CampaignLayout, run_id: str) -> str | None:
@@ -163,15 +179,18 @@ def settle_rebuilt(layout: CampaignLayout, run_id: str) -> str | None:
 
 
 def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
-           retry_failed: bool, rerun_done: bool, missing: str | None = None) -> tuple[RunState | None, RunState, str]:
+           retry_failed: bool, rerun_done: bool, missing: str | None = None, refused_as: str = MISSING_DECK,
+           allow_edited: bool = False, deck_sha: str | None = None) -> tuple[RunState | None, RunState, str]:
     """Mark the run ``running`` for this process if it is this process's to run; if it is but ``missing``
-    says why it cannot start, mark it ``failed`` (cause ``missing_deck``) instead.
+    says why it cannot start, mark it ``failed`` (cause ``refused_as``: ``missing_deck``, ``edited_deck``)
+    instead. ``deck_sha`` is the hash of a deck that runs although edited (``--allow-edited``).
 
     Returns (new running or failed state, or None; the state found; a note on what was decided).
     """
     with claim_lock(layout):
         found = read_state(paths)
-        note = kept_finished(found, retry_failed=retry_failed, rerun_done=rerun_done) or ""
+        note = kept_finished(found, retry_failed=retry_failed, rerun_done=rerun_done,
+                             edited_ok=missing is None or allow_edited) or ""
         if note:
             return None, found, note
         if found.state == RUNNING and not (rerun_done and other_host(found)):
@@ -188,12 +207,12 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
         pid, started = own_identity()
         if missing is not None:  # nothing starts: the attempts stay as they were
             mine = RunState(run_id=paths.run_id, state=FAILED, attempt=found.attempt, host=hostname(),
-                            runner_pid=pid, runner_started=started, finished_at=utc_now(), cause=MISSING_DECK,
+                            runner_pid=pid, runner_started=started, finished_at=utc_now(), cause=refused_as,
                             reason=f"not started: {missing}")
         else:
             mine = RunState(run_id=paths.run_id, state=RUNNING, attempt=found.attempt + 1, host=hostname(),
                             runner_pid=pid, runner_started=started, ranks=ranks, command=command,
-                            started_at=utc_now())
+                            started_at=utc_now(), deck_edited=True if deck_sha else None, deck_sha256=deck_sha)
         write_state(paths, mine)
     return mine, found, note
 
@@ -273,28 +292,50 @@ def stop_orphan(state: RunState, grace_s: float = GRACE_S) -> None:
 # --- one run --------------------------------------------------------------------------------------------------
 
 
-def _run_numbers(paths: RunPaths) -> tuple[int | None, int | None, RunScales | None]:
+def _run_numbers(paths: RunPaths) -> tuple[int, int, RunScales | None]:
+    """run.json's planned ``derived.n_steps`` and ``derived.n_particles`` and the run's scales; :class:`LayoutError`
+    naming the file and the key when run.json is damaged (not JSON, or a count that is not a positive whole number)."""
     record = paths.read_run_json()
-    derived = record.get("derived", {})
-    n_steps, n_particles = derived.get("n_steps"), derived.get("n_particles")
-    return (int(n_steps) if n_steps is not None else None, int(n_particles) if n_particles is not None else None,
-            RunScales.from_run_json(record))
+    derived = record.get("derived")
+    numbers = []
+    for key in ("n_steps", "n_particles"):
+        value = derived.get(key) if isinstance(derived, dict) else None
+        if not (isinstance(value, int) and not isinstance(value, bool) and value > 0):
+            raise LayoutError(f"{paths.run_json}: derived.{key} = {json.dumps(value)[:40]} is not a positive whole "
+                              f"number; the file is damaged or was edited by hand: plan the campaign again "
+                              f"(campaign plan SPEC --out DIR) to write it anew")
+        numbers.append(value)
+    return numbers[0], numbers[1], RunScales.from_run_json(record)
+
+
+def _unusable_input(paths: RunPaths) -> str | None:
+    """Why the run cannot start: its folder, deck or run.json is missing, or run.json is damaged; or None."""
+    missing = missing_input(paths)
+    if missing is not None:
+        return missing
+    try:
+        _run_numbers(paths)
+    except LayoutError as exc:
+        return str(exc)
+    return None
 
 
 def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: float | None = None,
             retry_failed: bool = False, rerun_done: bool = False, stop: StopRequest | None = None,
             on_start: Callable[[RunState], None] | None = None, on_step: StepCallback | None = None,
-            poll_s: float = POLL_S) -> RunOutcome:
+            poll_s: float = POLL_S, allow_edited: bool = False) -> RunOutcome:
     """Run ``run_id`` to its end unless it is done, failed (without ``retry_failed``) or running elsewhere.
 
     ``on_start(state)`` is called once LIGGGHTS is started, ``on_step(run_id, step, n_steps)`` whenever a
     new thermo step is read; both from this thread.
     The final state is in ``state.json`` and in the returned :class:`RunOutcome`. A run whose deck or
-    run.json is missing ends ``failed`` with cause ``missing_deck`` without starting; if its whole folder
-    is missing, that state is only returned (there is no folder to write it in).
+    run.json is missing or damaged ends ``failed`` with cause ``missing_deck`` without starting; if its
+    whole folder is missing, that state is only returned (there is no folder to write it in). A deck that
+    differs from the one run.json records is refused (cause ``edited_deck``) unless ``allow_edited``; the
+    run then records ``deck_edited`` and the deck's hash.
     """
     paths = layout.run(run_id)
-    missing = missing_input(paths)
+    missing = _unusable_input(paths)
     if missing is not None and not paths.root.is_dir():
         return RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(), cause=MISSING_DECK,
                                                  reason=f"not started: {missing}", finished_at=utc_now()))
@@ -303,13 +344,18 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
         if rebuilt is not None:
             return RunOutcome(run_id, False, read_state(paths), rebuilt)
     n_steps, grains_expected, scales = _run_numbers(paths) if missing is None else (None, None, None)
+    edit = paths.deck_edit() if missing is None else None
+    refused_as = MISSING_DECK
+    if edit is not None and not allow_edited:
+        missing, refused_as = _edit_refusal(paths, edit), EDITED_DECK
     command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
-    mine, found, note = _claim(layout, paths, ranks=ranks, command=command,
-                               retry_failed=retry_failed, rerun_done=rerun_done, missing=missing)
+    mine, found, note = _claim(layout, paths, ranks=ranks, command=command, retry_failed=retry_failed,
+                               rerun_done=rerun_done, missing=missing, refused_as=refused_as,
+                               allow_edited=allow_edited, deck_sha=edit[1] if edit is not None else None)
     if mine is None:
         return RunOutcome(run_id, False, found, note)
     stop_orphan(found)
-    if mine.state == FAILED:  # missing_deck, recorded by _claim
+    if mine.state == FAILED:  # missing_deck or edited_deck, recorded by _claim
         return RunOutcome(run_id, True, mine, note)
     stop = stop or StopRequest()
     proc: subprocess.Popen | None = None
@@ -466,7 +512,7 @@ def select_run_ids(layout: CampaignLayout, only: Sequence[str] | None = None) ->
 
 
 def run_task(layout: CampaignLayout, task_index: int, *, ranks: int = 1, timeout_s: float | None = None,
-             retry_failed: bool = False, expect_run_id: str | None = None) -> RunOutcome:
+             retry_failed: bool = False, expect_run_id: str | None = None, allow_edited: bool = False) -> RunOutcome:
     """``campaign run DIR --task-index I``: manifest row I through :func:`run_one`, as a job array task runs it.
 
     With ``expect_run_id`` (job scripts pass the run each task was submitted for) the run is found by
@@ -478,7 +524,8 @@ def run_task(layout: CampaignLayout, task_index: int, *, ranks: int = 1, timeout
     run_id = run_id_at(layout, task_index) if expect_run_id is None else expected_run(layout, task_index,
                                                                                      expect_run_id)
     with stop_on_signals(StopRequest()) as stop:
-        outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed, stop=stop)
+        outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed, stop=stop,
+                          allow_edited=allow_edited)
     if outcome.ran:
         write_calibration(layout)
     return outcome

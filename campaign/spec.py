@@ -43,6 +43,9 @@ from campaign.parameters import (BY_KEY, DEFAULT_PRESET, MAX_RUNS, PARAMETERS, P
 TOP_LEVEL_WORDS = ("preset", "grid", "ladder")
 #: the word of a [ladder] table that names the keys allowed beyond their production range
 BEYOND_LIMITS = "beyond_limits"
+#: Significant digits a spec's real numbers are kept to: those the deck is written with
+#: (:func:`campaign.render.deck_number`), so two values that make the same deck are one value.
+SIGNIFICANT_DIGITS = 12
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,8 @@ def check_value(param: Parameter, value: Any, where: str, beyond_limits: bool = 
         value = float(value)
     if not math.isfinite(value):
         raise SpecError(f"{where} = {value!r} is not a finite number; allowed {param.range_text()}")
+    if isinstance(value, float):  # the deck carries 12 significant digits: 0.3900000000000001 is 0.39
+        value = float(f"{value:.{SIGNIFICANT_DIGITS}g}")
     below = param.low is not None and (value <= param.low if param.low_open else value < param.low)
     above = param.high is not None and (value >= param.high if param.high_open else value > param.high)
     if below or above:
@@ -245,7 +250,11 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
         checked = [check_value(BY_KEY[key], v, f"grid.{key}[{i}]") for i, v in enumerate(values)]
         if len(set(checked)) != len(checked):
             dup = next(v for v in checked if checked.count(v) > 1)
-            raise SpecError(f"{source}: grid.{key} lists {dup!r} twice; each value gives a run, list it once")
+            given = [values[i] for i, v in enumerate(checked) if v == dup]
+            how = "" if len(set(map(repr, given))) == 1 else (
+                f" (given as {' and '.join(map(repr, given))}: equal to {SIGNIFICANT_DIGITS} significant digits, "
+                f"the precision of the decks, so they make the same run)")
+            raise SpecError(f"{source}: grid.{key} lists {dup!r} twice{how}; each value gives a run, list it once")
         grid[key] = checked
         fixed.pop(key, None)
     n_runs = math.prod(len(v) for v in grid.values()) if grid else 0

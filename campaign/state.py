@@ -62,8 +62,9 @@ MISSING_DECK = "missing_deck"
 MISSING_PROGRAM = "missing_program"
 #: the cause of a run whose deck differs from the one planned (refused without --allow-edited)
 EDITED_DECK = "edited_deck"
-#: causes of failed runs that were not at fault, so they are run again without --retry-failed
-RETAKEN_CAUSES = ("interrupted", MISSING_DECK, MISSING_PROGRAM, EDITED_DECK)
+#: causes of failed runs that were not at fault, so they are run again without --retry-failed (an edited deck
+#: is taken up again once it is as planned, or with --allow-edited: campaign.runner.kept_finished)
+RETAKEN_CAUSES = ("interrupted", MISSING_DECK, MISSING_PROGRAM)
 #: Process start times are compared with this tolerance (psutil rounds to clock ticks).
 START_TIME_TOLERANCE_S = 1.0
 

@@ -34,6 +34,15 @@ from postprocess.spreading import SpreadingResult, analyse_spreading
 COLUMNS = ("t_s", "x_m", "h_m")
 #: Fewest samples of one profile.
 MIN_SAMPLES = 8
+#: The longest x span a profile may cover (m): the longest tray a spec allows (tray_length_mm <= 5000 mm).
+MAX_X_SPAN_M = 5.0
+#: The highest layer, in grain diameters: the depth-averaged law holds for layers a few to a few tens of grains
+#: deep (the paper's H/d reaches about 30); a hundred times that is a unit slip, not a layer.
+MAX_HEIGHT_D = 3000.0
+#: The thinnest layer's peak height, in grain diameters: below half a grain there is no layer to profile.
+MIN_HEIGHT_D = 0.5
+#: The largest section S = sum h dx (m^2): the largest a spec allows (section_mm2 <= 10000 mm2).
+MAX_SECTION_M2 = 0.01
 #: The flatness and the deviation are measured where |x - x_c| < this fraction of the fitted W/2.
 FLATNESS_WINDOW = 1.1
 
@@ -64,6 +73,22 @@ def read_profiles_csv(path: Path) -> pd.DataFrame:
     if (table["t_s"] < 0).any():
         raise ReadError(f"profiles file {path}: t_s = {float(table['t_s'].min())!r} s is negative; times are counted "
                         f"from the start of shaking, >= 0 s")
+    times = table["t_s"].to_numpy()
+    back = np.flatnonzero(np.diff(times) < 0)
+    if back.size:
+        row = int(back[0]) + 1
+        raise ReadError(f"profiles file {path}: data row {row + 1} has t_s = {float(times[row]):g} s after "
+                        f"{float(times[row - 1]):g} s: profiles must follow each other in time (each profile's rows together, in increasing "
+                        f"t_s); is this two files pasted together? keep one measurement per file")
+    twice = table.duplicated(subset=["t_s", "x_m"], keep="first").to_numpy()
+    if twice.any():
+        row = int(np.flatnonzero(twice)[0])
+        first = int(np.flatnonzero((table["t_s"] == table["t_s"].iloc[row]).to_numpy()
+                                   & (table["x_m"] == table["x_m"].iloc[row]).to_numpy())[0])
+        raise ReadError(f"profiles file {path}: data rows {first + 1} and {row + 1} both hold t_s = "
+                        f"{float(table['t_s'].iloc[row]):g} s, x_m = {float(table['x_m'].iloc[row]):g} m "
+                        f"({int(twice.sum())} such rows): each profile holds one h_m per x_m; remove the duplicated "
+                        f"rows")
     counts = table.groupby("t_s").size()
     if len(counts) == 0 or counts.min() < MIN_SAMPLES:
         few = float(counts.idxmin()) if len(counts) else math.nan
@@ -71,6 +96,44 @@ def read_profiles_csv(path: Path) -> pd.DataFrame:
         raise ReadError(f"profiles file {path}: the profile at t_s = {few} s has {samples} samples; "
                         f"each profile needs at least {MIN_SAMPLES} x_m values")
     return table.sort_values(["t_s", "x_m"], kind="stable").reset_index(drop=True)
+
+
+def _unit_hint(value_m: float, expected_m: float) -> str:
+    """What to check when ``value_m`` is far above ``expected_m``: a unit (mm, um) taken for metres."""
+    if expected_m > 0 and value_m / expected_m > 30:
+        return "are these mm (or um)? give metres"
+    return "check the units (metres) and --grain-diameter-um"
+
+
+def check_magnitudes(table: pd.DataFrame, grain_diameter_m: float, path: Path) -> None:
+    """Refuse profiles whose sizes cannot be a granular layer on a tray: a ``ReadError`` naming the quantity,
+    its value, the allowed range and what to do (``x spans 40,000 m: are these mm?``).
+
+    The x span is at most :data:`MAX_X_SPAN_M` (the longest tray), the highest point between
+    :data:`MIN_HEIGHT_D` and :data:`MAX_HEIGHT_D` grain diameters, and the section ``S = sum h dx`` at most
+    :data:`MAX_SECTION_M2` (the largest a spec allows) and at least a grain's cross-section ``d^2``.
+    """
+    span = float(table["x_m"].max() - table["x_m"].min())
+    if span > MAX_X_SPAN_M:
+        raise ReadError(f"profiles file {path}: x_m spans {span:,.6g} m (from {table['x_m'].min():,.6g} to "
+                        f"{table['x_m'].max():,.6g}), more than the longest tray of {MAX_X_SPAN_M:g} m: "
+                        f"{_unit_hint(span, 0.2)}")
+    peak = float(table["h_m"].max())
+    d = grain_diameter_m
+    if not MIN_HEIGHT_D * d <= peak <= MAX_HEIGHT_D * d:
+        hint = _unit_hint(peak, 30 * d) if peak > MAX_HEIGHT_D * d else (
+            "are these in m? (or is --grain-diameter-um right?)")
+        ratio = f"{peak / d:,.0f}" if peak / d >= 100 else f"{peak / d:.3g}"
+        raise ReadError(f"profiles file {path}: h_m reaches {peak:,.6g} m = {ratio} grain diameters "
+                        f"(--grain-diameter-um {d * 1e6:g}); a layer's peak must lie between {MIN_HEIGHT_D:g} and "
+                        f"{MAX_HEIGHT_D:g} d ({MIN_HEIGHT_D * d:.3g} to {MAX_HEIGHT_D * d:.3g} m): {hint}")
+    sections = [float(g["h_m"].sum() * np.median(np.diff(g["x_m"].to_numpy()))) for _, g in table.groupby("t_s")]
+    section = float(np.median(sections))
+    if not d * d <= section <= MAX_SECTION_M2:
+        hint = _unit_hint(section, 1e-4) if section > MAX_SECTION_M2 else "check the units (metres)"
+        raise ReadError(f"profiles file {path}: the section S = sum h dx is {section:.4g} m^2 (median over the "
+                        f"profiles), outside {d * d:.3g} (one grain, d^2) to {MAX_SECTION_M2:g} m^2 (section_mm2 <= "
+                        f"{MAX_SECTION_M2 * 1e6:g} mm2): {hint}")
 
 
 @dataclass(frozen=True)

@@ -413,10 +413,11 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
 def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,
                      grain_diameter_m: float = 300e-6) -> dict[str, Any]:
     """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
-    from postprocess.measured import analyse_measured, law_summary, read_profiles_csv
+    from postprocess.measured import analyse_measured, check_magnitudes, law_summary, read_profiles_csv
 
     check_profile_options(amplitude_m, frequency_hz, grain_diameter_m)
     table = read_profiles_csv(csv_path)
+    check_magnitudes(table, grain_diameter_m, Path(csv_path))
     measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
     series, result = measured.series, measured.spreading
     start = result.transient_end_s

@@ -77,7 +77,7 @@ def finished_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Campaig
     roles = {"good": ids[0], "unknown": ids[1], "exploding": ids[2], "good2": ids[3]}
     break_with_unknown_command(layout, roles["unknown"])
     scale_timestep(layout, roles["exploding"], 20.0)
-    code = main(["run", str(layout.root), "--jobs", "2"])
+    code = main(["run", str(layout.root), "--jobs", "2", "--allow-edited"])  # two decks broken on purpose
     return layout, code, roles
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import os
 
 import pytest
@@ -40,7 +41,8 @@ def test_plan_writes_spec_manifest_decks_and_run_json(tmp_path, capsys):
         assert record["parameters"]["amplitude_mm"] in (0.25, 0.39)
         assert record["derived"]["n_particles"] == int(row["n_particles"])
         assert set(record["provenance"]) == {"spec_sha256", "package_version", "template_sha256",
-                                             "liggghts_version"}
+                                             "liggghts_version", "deck_sha256"}
+        assert record["provenance"]["deck_sha256"] == hashlib.sha256(run.deck.read_bytes()).hexdigest()
         assert "timestep" in record["choices"]
     assert rows[0]["run_id"].startswith("a0.25mm_f28Hz_S90mm2_r0_")
 

@@ -109,7 +109,7 @@ def test_failed_run_is_reported_and_resubmitted_alone(slurm_cluster, tmp_path, c
     assert records[1].slurm_state == "FAILED" and records[1].exit_code == "1:0"  # campaign run exits 1
     rows = status(layout, capsys)
     assert rows[good]["state"] == "done"
-    assert rows[broken]["state"] == "failed" and rows[broken]["reason"]
+    assert rows[broken]["state"] == "failed" and "is not the deck that was planned" in rows[broken]["reason"]
     assert "nothing to submit (1 done, 1 failed); resubmit" in submit(layout, capsys)
 
     deck.write_text(intact)
@@ -121,7 +121,8 @@ def test_failed_run_is_reported_and_resubmitted_alone(slurm_cluster, tmp_path, c
     job_ended(layout, second.job_id, 1)
     rows = status(layout, capsys)
     assert rows[good]["state"] == rows[broken]["state"] == "done"
-    assert read_state(layout.run(broken)).attempt == 2 and read_state(layout.run(good)).attempt == 1
+    # the edited deck was refused before LIGGGHTS started (edited_deck), so the resubmitted task made its one attempt
+    assert read_state(layout.run(broken)).attempt == 1 and read_state(layout.run(good)).attempt == 1
 
 
 @runs_liggghts
