@@ -10,8 +10,9 @@ import json
 import os
 import tempfile
 from collections.abc import Callable
+from contextlib import nullcontext
 from pathlib import Path
-from typing import Any
+from typing import Any, ContextManager
 
 
 def _current_umask() -> int:
@@ -80,3 +81,56 @@ def write_if_changed(path: Path, text: str) -> bool:
         return False
     write_text(path, text)
     return True
+
+
+class Replacement:
+    """A text file written line by line and put in place atomically at the end (a large manifest, streamed).
+
+    ``with Replacement(path) as handle: handle.write(...)``; on success the new text replaces ``path``,
+    unless ``path`` already holds exactly it (then nothing changes: :attr:`changed` is False); on an
+    error the temporary file is removed and ``path`` stays as it was.
+    """
+
+    def __init__(self, path: Path, guard: Callable[[], ContextManager[Any]] | None = None) -> None:
+        self.path = Path(path)
+        self.guard = guard  # held while the file is put in place (campaign plan: the claim lock)
+        self.changed = False
+        self._tmp: str | None = None
+        self._handle: Any = None
+
+    def __enter__(self) -> Any:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self._tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        os.fchmod(fd, FILE_MODE)
+        self._handle = os.fdopen(fd, "w", encoding="utf-8", newline="")
+        return self._handle
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        assert self._tmp is not None
+        try:
+            if exc_type is None:
+                self._handle.flush()
+                os.fsync(self._handle.fileno())
+            self._handle.close()
+            if exc_type is None and not _same_bytes(Path(self._tmp), self.path):
+                with self.guard() if self.guard is not None else nullcontext():
+                    os.replace(self._tmp, self.path)
+                self.changed = True
+        finally:
+            if os.path.exists(self._tmp):
+                os.unlink(self._tmp)
+
+
+def _same_bytes(a: Path, b: Path, chunk: int = 1 << 20) -> bool:
+    try:
+        if a.stat().st_size != b.stat().st_size:
+            return False
+        with a.open("rb") as left, b.open("rb") as right:
+            while True:
+                one, two = left.read(chunk), right.read(chunk)
+                if one != two:
+                    return False
+                if not one:
+                    return True
+    except FileNotFoundError:
+        return False

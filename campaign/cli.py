@@ -26,6 +26,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="expand a spec into runs and render their decks")
     p.add_argument("spec", type=Path)
     p.add_argument("--out", type=Path, required=True, help="campaign folder")
+    p.add_argument("--yes", action="store_true",
+                   help="plan even above the limits of files, bytes and core-hours (docs/reliability.md)")
 
     # --- run / status: campaign.runner, campaign.status ---------------------------------------
     p = sub.add_parser("run", help="run the planned runs locally (resumable)")
@@ -109,6 +111,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, default=None,
                    help="assumed basal friction mu_eff for every run (default: the spec's expected_mu, else the "
                         "campaign's measured mu_eff, else 0.70)")
+    p.add_argument("--budget-s", type=float, default=None, metavar="S",
+                   help="seconds of computing each run may take (default 10); runs over it are skipped and named")
     return parser
 
 
@@ -120,7 +124,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "plan":
         from campaign.plan import plan_campaign, print_plan_summary
-        summary = plan_campaign(args.spec, args.out)
+        summary = plan_campaign(args.spec, args.out, yes=args.yes)
         print_plan_summary(summary)
         return 0
     if args.command == "run":
@@ -178,10 +182,11 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "ladder":
         return _ladder(args)
     if args.command == "predict":
-        from campaign.predict import predict_campaign, print_prediction_summary
-        predictions = predict_campaign(args.dir, mu=args.mu)
+        from campaign.predict import DEFAULT_BUDGET_S, predict_campaign, print_prediction_summary
+        budget = DEFAULT_BUDGET_S if args.budget_s is None else args.budget_s
+        predictions = predict_campaign(args.dir, mu=args.mu, budget_s=budget)
         print_prediction_summary(predictions, args.dir)
-        return 0
+        return 1 if any(p.skipped for p in predictions) else 0
     raise SpecError(f"command {args.command!r} is not implemented yet")
 
 

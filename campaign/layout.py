@@ -16,7 +16,8 @@
       ladder.png, ladder.svg   the ladder's chart: cost against error, the Pareto front, the chosen defaults
       jobs/submit-<n>.sh   the n-th job script campaign submit wrote (1, 2, ...)
       jobs/logs/<job>_<task>.out|.err   stdout and stderr of each scheduler task
-      .campaign.lock       held while a runner claims runs
+      .campaign.lock       held while a runner claims a run (and while campaign plan replaces the manifest)
+      .campaign.lock.holder   who took it last: pid, host, command, since (shown to a process that waits)
       runs/<run_id>/
         in.liggghts        the deck (run with the run folder as working directory)
         floor.stl, wall_lo.stl, wall_hi.stl   lab frame only: the tray's floor and end walls (planar meshes)
@@ -47,6 +48,7 @@ import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 from campaign.errors import LayoutError
@@ -364,15 +366,13 @@ class CampaignLayout:
                               f"run `campaign plan SPEC.toml --out {self.root}` first")
         return self
 
-    def read_manifest(self) -> list[dict[str, str]]:
-        """The manifest rows as dictionaries of strings, in plan order.
-
-        Raises :class:`LayoutError` if the header has no ``run_id`` column, or a row has fewer or more
-        cells than the header (a truncated or hand-edited file).
-        """
+    def _manifest_rows(self) -> Iterator[tuple[list[str], list[str]]]:
+        """(header, row) of every run of the manifest, checked: a run_id column, as many cells in every row as
+        in the header, run ids that name a folder in runs/, each once, at least one run."""
         self.require()
         again = (f"it is written by `campaign plan`, so something else changed it: delete it and plan the "
                  f"campaign again (campaign plan SPEC --out {self.root})")
+        count = 0
         try:
             with self.manifest.open(newline="", encoding="utf-8") as handle:
                 reader = csv.reader(handle)
@@ -380,7 +380,7 @@ class CampaignLayout:
                 if not header or "run_id" not in header:
                     raise LayoutError(f"{self.manifest}: the header {','.join(header or [])!r} has no run_id "
                                       f"column; {again}")
-                rows = []
+                column = header.index("run_id")
                 seen: set[str] = set()
                 for row in reader:
                     if not row:  # a blank line
@@ -388,8 +388,7 @@ class CampaignLayout:
                     if len(row) != len(header):
                         raise LayoutError(f"{self.manifest} line {reader.line_num}: {len(row)} cells where the "
                                           f"header has {len(header)} (the file is truncated or damaged); {again}")
-                    record = dict(zip(header, row))
-                    run_id = record["run_id"]
+                    run_id = row[column]
                     if not RUN_ID.fullmatch(run_id) or run_id in (".", ".."):
                         raise LayoutError(f"{self.manifest} line {reader.line_num}: run_id {run_id[:60]!r} is not "
                                           f"a run id (letters, digits and _ . + - only: it names a folder in "
@@ -398,16 +397,24 @@ class CampaignLayout:
                         raise LayoutError(f"{self.manifest} line {reader.line_num}: run_id {run_id!r} appears "
                                           f"twice; {again}")
                     seen.add(run_id)
-                    rows.append(record)
+                    count += 1
+                    yield header, row
         except (UnicodeDecodeError, csv.Error) as exc:  # binary junk, a NUL byte, a cell of megabytes
             raise LayoutError(f"{self.manifest} is not a readable CSV ({exc}); {again}") from exc
-        if not rows:
+        if not count:
             raise LayoutError(f"{self.manifest} holds a header but no runs (a plan has at least one); {again}")
-        return rows
+
+    def read_manifest(self) -> list[dict[str, str]]:
+        """The manifest rows as dictionaries of strings, in plan order.
+
+        Raises :class:`LayoutError` if the header has no ``run_id`` column, or a row has fewer or more
+        cells than the header (a truncated or hand-edited file), or a run id is not a folder name of runs/.
+        """
+        return [dict(zip(header, row)) for header, row in self._manifest_rows()]
 
     def run_ids(self) -> list[str]:
-        """Run ids of the current plan, in manifest order."""
-        return [row["run_id"] for row in self.read_manifest()]
+        """Run ids of the current plan, in manifest order (only that column is kept: cheap for a large plan)."""
+        return [row[header.index("run_id")] for header, row in self._manifest_rows()]
 
     def stale_run_ids(self) -> list[str]:
         """Run folders on disk that the current plan no longer holds (kept, never deleted)."""

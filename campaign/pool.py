@@ -18,8 +18,8 @@ from campaign.calibrate import write_calibration
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
-from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_run_options, default_jobs, edited_ok,
-                             kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
+from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_programs, check_run_options, default_jobs,
+                             edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
 from campaign.state import DAMAGED, DONE, FAILED, RunState, hostname, read_state, utc_now
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
@@ -157,6 +157,8 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
     todo = [run_id for run_id in run_ids
             if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named,
                              edited_ok=edited_ok(layout.run(run_id), allow_edited)) is None]
+    if todo:  # a missing liggghts or mpirun is said once, before any run is claimed (none is marked failed)
+        check_programs(ranks)
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))
     work = {rid: _number(rows[rid], "n_particles") * _number(rows[rid], "n_steps") for rid in todo}
     n_steps = {rid: int(_number(rows[rid], "n_steps")) for rid in todo}

@@ -22,10 +22,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import psutil
-from filelock import FileLock, Timeout
 
 from campaign import shell
 from campaign.calibrate import write_calibration
+from campaign.claims import CLAIM_WAIT_S, LockWaitStopped, claim_lock, still_planned
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
@@ -36,8 +36,8 @@ from campaign.state import (DAMAGED, DONE, EDITED_DECK, FAILED, MISSING_DECK, RE
                             stale_reason, utc_now, write_state)
 from campaign.verdict import RunScales, Verdict, judge
 
-__all__ = ["RunOutcome", "StopRequest", "claim_lock", "judge", "kept_finished", "run_one", "run_task",
-           "settle_rebuilt", "stop_on_signals", "stop_orphan"]
+__all__ = ["CLAIM_WAIT_S", "RunOutcome", "StopRequest", "check_programs", "claim_lock", "judge", "kept_finished",
+           "run_one", "run_task", "settle_rebuilt", "stop_on_signals", "stop_orphan"]
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
@@ -46,13 +46,8 @@ POLL_S = 1.0
 SIGNAL_RACE_S = 2.0
 #: what LIGGGHTS writes in its working folder when SIGINT/SIGTERM stops it
 FORCED_RESTARTS = "restart_forced_liggghts_*.data"
-#: seconds a runner waits for the claim lock (held only while a run's state is read and written)
-CLAIM_WAIT_S = 120.0
 #: seconds a stopped run gets between SIGTERM and SIGKILL
 GRACE_S = 5.0
-
-#: the claim lock of each campaign folder, shared by the threads of this process
-_THREAD_LOCK = threading.Lock()
 
 StepCallback = Callable[[str, int, int], None]
 
@@ -111,17 +106,6 @@ class RunOutcome:
 # --- claiming ---------------------------------------------------------------------------------------------
 
 
-@contextmanager
-def claim_lock(layout: CampaignLayout) -> Iterator[None]:
-    """The campaign's claim lock (``layout.lock``), across processes and across this process's threads."""
-    try:
-        with _THREAD_LOCK, FileLock(str(layout.lock), timeout=CLAIM_WAIT_S):
-            yield
-    except Timeout as exc:
-        raise RunError(f"{layout.lock} was held for over {CLAIM_WAIT_S:g} s, yet a claim takes milliseconds; if no "
-                       f"`campaign run` on {layout.root} is stuck, remove the lock file and run again") from exc
-
-
 def kept_finished(state: RunState, *, retry_failed: bool, rerun_done: bool = False,
                   edited_ok: bool = False) -> str | None:
     """Why a finished run is not to be run again, or None.
@@ -156,14 +140,14 @@ def _edit_refusal(paths: RunPaths, edit: tuple[str, str]) -> str:
             f"it is (the run then records deck_edited)")
 
 
-def settle_rebuilt(layout: CampaignLayout, run_id: str) -> str | None:
+def settle_rebuilt(layout: CampaignLayout, run_id: str, stop: StopRequest | None = None) -> str | None:
     """Record the state of a run rebuilt from its outputs (:mod:`campaign.recovery`), under the claim lock.
 
     The damaged state file, if any, is kept as ``state.json.damaged``. Returns a note on what was done,
     or None when the run's state file was sound (or the outputs did not show a finished run).
     """
     paths = layout.run(run_id)
-    with claim_lock(layout):
+    with claim_lock(layout, stop=stop):
         recorded, problem = recorded_state(paths)
         if recorded is not None or problem is None:
             return None
@@ -180,15 +164,20 @@ def settle_rebuilt(layout: CampaignLayout, run_id: str) -> str | None:
 
 def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list[str],
            retry_failed: bool, rerun_done: bool, missing: str | None = None, refused_as: str = MISSING_DECK,
-           allow_edited: bool = False, deck_sha: str | None = None) -> tuple[RunState | None, RunState, str]:
+           allow_edited: bool = False, deck_sha: str | None = None,
+           stop: StopRequest | None = None) -> tuple[RunState | None, RunState, str]:
     """Mark the run ``running`` for this process if it is this process's to run; if it is but ``missing``
     says why it cannot start, mark it ``failed`` (cause ``refused_as``: ``missing_deck``, ``edited_deck``)
-    instead. ``deck_sha`` is the hash of a deck that runs although edited (``--allow-edited``).
+    instead. ``deck_sha`` is the hash of a deck that runs although edited (``--allow-edited``). A run the
+    manifest no longer holds (a re-plan while this runner worked) is not claimed.
 
     Returns (new running or failed state, or None; the state found; a note on what was decided).
     """
-    with claim_lock(layout):
+    with claim_lock(layout, stop=stop):
         found = read_state(paths)
+        if not still_planned(layout, paths.run_id):
+            return None, found, (f"no longer in the plan of {layout.root} (a re-plan removed it while this runner "
+                                 f"worked): not started")
         note = kept_finished(found, retry_failed=retry_failed, rerun_done=rerun_done,
                              edited_ok=missing is None or allow_edited) or ""
         if note:
@@ -320,6 +309,32 @@ def _unusable_input(paths: RunPaths) -> str | None:
     return None
 
 
+def _start_claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, retry_failed: bool, rerun_done: bool,
+                 missing: str | None, allow_edited: bool, stop: StopRequest | None,
+                 ) -> tuple[RunState | None, RunState, str, list[str], int | None, int | None, RunScales | None]:
+    """The claim of :func:`run_one`: the planned numbers, the edited-deck check, then :func:`_claim`."""
+    n_steps, grains_expected, scales = _run_numbers(paths) if missing is None else (None, None, None)
+    edit = paths.deck_edit() if missing is None else None
+    refused_as = MISSING_DECK
+    if edit is not None and not allow_edited:
+        missing, refused_as = _edit_refusal(paths, edit), EDITED_DECK
+    command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
+    mine, found, note = _claim(layout, paths, ranks=ranks, command=command, retry_failed=retry_failed,
+                               rerun_done=rerun_done, missing=missing, refused_as=refused_as,
+                               allow_edited=allow_edited, deck_sha=edit[1] if edit is not None else None, stop=stop)
+    return mine, found, note, command, n_steps, grains_expected, scales
+
+
+def check_programs(ranks: int) -> None:
+    """Raise :class:`RunError` naming every program a run needs that is not on PATH (``stdbuf``, ``liggghts``,
+    and ``mpirun`` for more than one rank), before any run is claimed: none is then marked failed."""
+    missing = shell.missing_programs(shell.liggghts_command("in.liggghts", "log.liggghts", ranks))
+    if missing:
+        raise RunError(f"{' and '.join(missing)} {'is' if len(missing) == 1 else 'are'} not found on PATH "
+                       f"({os.environ.get('PATH', '')}); no run was started and none is marked failed: install "
+                       f"{'it' if len(missing) == 1 else 'them'} (make deps) or fix PATH, then run again")
+
+
 def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: float | None = None,
             retry_failed: bool = False, rerun_done: bool = False, stop: StopRequest | None = None,
             on_start: Callable[[RunState], None] | None = None, on_step: StepCallback | None = None,
@@ -339,19 +354,16 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
     if missing is not None and not paths.root.is_dir():
         return RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(), cause=MISSING_DECK,
                                                  reason=f"not started: {missing}", finished_at=utc_now()))
-    if not rerun_done and recorded_state(paths)[1] is not None:  # a damaged state file: rebuilt, or set aside
-        rebuilt = settle_rebuilt(layout, run_id)
-        if rebuilt is not None:
-            return RunOutcome(run_id, False, read_state(paths), rebuilt)
-    n_steps, grains_expected, scales = _run_numbers(paths) if missing is None else (None, None, None)
-    edit = paths.deck_edit() if missing is None else None
-    refused_as = MISSING_DECK
-    if edit is not None and not allow_edited:
-        missing, refused_as = _edit_refusal(paths, edit), EDITED_DECK
-    command = shell.liggghts_command(paths.deck.name, paths.log.name, ranks)
-    mine, found, note = _claim(layout, paths, ranks=ranks, command=command, retry_failed=retry_failed,
-                               rerun_done=rerun_done, missing=missing, refused_as=refused_as,
-                               allow_edited=allow_edited, deck_sha=edit[1] if edit is not None else None)
+    try:
+        if not rerun_done and recorded_state(paths)[1] is not None:  # a damaged state file: rebuilt, or set aside
+            rebuilt = settle_rebuilt(layout, run_id, stop)
+            if rebuilt is not None:
+                return RunOutcome(run_id, False, read_state(paths), rebuilt)
+        claimed = _start_claim(layout, paths, ranks=ranks, retry_failed=retry_failed, rerun_done=rerun_done,
+                               missing=missing, allow_edited=allow_edited, stop=stop)
+    except LockWaitStopped as exc:  # asked to stop while waiting for the lock: nothing was claimed
+        return RunOutcome(run_id, False, read_state(paths), str(exc))
+    mine, found, note, command, n_steps, grains_expected, scales = claimed
     if mine is None:
         return RunOutcome(run_id, False, found, note)
     stop_orphan(found)
@@ -523,6 +535,7 @@ def run_task(layout: CampaignLayout, task_index: int, *, ranks: int = 1, timeout
     check_run_options(jobs=None, ranks=ranks, timeout_s=timeout_s)
     run_id = run_id_at(layout, task_index) if expect_run_id is None else expected_run(layout, task_index,
                                                                                      expect_run_id)
+    check_programs(ranks)
     with stop_on_signals(StopRequest()) as stop:
         outcome = run_one(layout, run_id, ranks=ranks, timeout_s=timeout_s, retry_failed=retry_failed, stop=stop,
                           allow_edited=allow_edited)

@@ -6,6 +6,7 @@ Pure functions, SI units. Every modelling choice made here is returned as a sent
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
@@ -20,6 +21,10 @@ G = 9.81  # m/s^2
 INSERT_PACKING = 0.2
 #: Gaussian diameters are truncated at this many standard deviations.
 SIZE_TRUNCATION_SIGMA = 2.0
+#: The most steps one LIGGGHTS ``run`` command takes: N is read as a 64-bit integer and refused above
+#: INT_MAX ("Invalid run command N value", src/run.cpp of LIGGGHTS-PUBLIC 3.8). The step counter itself is
+#: 64-bit in the Debian build (a run past step 2^31 was measured to work), so only each ``run`` is limited.
+MAX_RUN_STEPS = 2**31 - 1
 
 
 def to_si(params: dict[str, Any]) -> dict[str, Any]:
@@ -67,15 +72,20 @@ def _is_prime(n: int) -> bool:
     return all(n % k for k in range(3, math.isqrt(n) + 1, 2))
 
 
-def seeds_for(replicate: int, count: int) -> list[int]:
-    """``count`` distinct primes above 10000 for replicate number ``replicate`` (LIGGGHTS wants primes > 10000)."""
+@lru_cache(maxsize=8192)  # a grid of many replicates asks for each replicate's seeds again and again
+def _seeds(replicate: int, count: int) -> tuple[int, ...]:
     out: list[int] = []
     n = 10001 + 1000 * replicate
     while len(out) < count:
         if _is_prime(n):
             out.append(n)
         n += 2
-    return out
+    return tuple(out)
+
+
+def seeds_for(replicate: int, count: int) -> list[int]:
+    """``count`` distinct primes above 10000 for replicate number ``replicate`` (LIGGGHTS wants primes > 10000)."""
+    return list(_seeds(replicate, count))
 
 
 @dataclass(frozen=True)
@@ -234,12 +244,34 @@ def _contacts(si: dict[str, Any], notes: _Notes) -> dict[str, Any]:
     return {"soft_particles": soft}
 
 
+def _check_step_counts(si: dict[str, Any], steps: dict[str, float], dt_s: float, t_r: float) -> None:
+    """Refuse a settling or shaking phase of more than :data:`MAX_RUN_STEPS` steps (one LIGGGHTS ``run`` each).
+
+    ``steps`` holds each phase's count by its spec key (``settle_s``, ``shake_s``); it is checked in
+    floating point before any count is rounded (a timestep of 1e-300 t_R overflows nothing), then exactly.
+    """
+    for key, count in steps.items():
+        if count <= MAX_RUN_STEPS:
+            continue
+        longest = MAX_RUN_STEPS * dt_s
+        raise SpecError(f"{key} = {si[key]:g} s is {count:.3g} steps at the timestep {dt_s:.3g} s "
+                        f"(timestep_rayleigh_fraction = {si['timestep_rayleigh_fraction']:g} of the Rayleigh time "
+                        f"{t_r:.3g} s of the smallest grain), over LIGGGHTS' limit of {MAX_RUN_STEPS:,} steps per "
+                        f"run command (2^31 - 1); allowed: {key} <= {longest:.3g} s at this timestep; shorten {key}, "
+                        f"raise timestep_rayleigh_fraction (at most 0.5), or lower youngs_modulus_pa (a softer grain "
+                        f"takes a longer step)")
+
+
 def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
     """The timestep (a fraction of the smallest grain's Rayleigh time, a whole number per frame) and step counts."""
     t_r = rayleigh_time_s(sizes.smallest_m / 2.0, si["grain_density_kg_m3"], si["youngs_modulus_pa"],
                           si["poisson_ratio"])
     dt_max = si["timestep_rayleigh_fraction"] * t_r
     fpp = si["frames_per_period"]
+    n_periods = math.ceil(si["shake_s"] * si["frequency_hz"] - 1e-9)
+    rough = {key: (seconds / dt_max if dt_max > 0 else math.inf)
+             for key, seconds in (("settle_s", si["settle_s"]), ("shake_s", n_periods * period_s))}
+    _check_step_counts(si, rough, dt_max, t_r)
     per_frame = math.ceil(period_s / (fpp * dt_max))
     steps_per_period = per_frame * fpp
     dt = period_s / steps_per_period
@@ -247,8 +279,8 @@ def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Note
                                  f"{si['timestep_rayleigh_fraction']:g} t_R), shortened to {steps_per_period} steps "
                                  f"per period so frames fall at the same tray phase")
     settle_steps = math.ceil(si["settle_s"] / dt / per_frame) * per_frame
-    n_periods = math.ceil(si["shake_s"] * si["frequency_hz"] - 1e-9)
     shake_steps = n_periods * steps_per_period
+    _check_step_counts(si, {"settle_s": settle_steps, "shake_s": shake_steps}, dt, t_r)
     n_steps = settle_steps + shake_steps
     return {"rayleigh_time_s": t_r, "timestep_s": dt, "steps_per_period": steps_per_period,
             "dump_every_steps": per_frame, "settle_steps": settle_steps, "shake_steps": shake_steps,

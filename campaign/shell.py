@@ -54,6 +54,12 @@ def popen(argv: Sequence[str], *, cwd: Path | None = None, env: Mapping[str, str
                             stdout=stdout, stderr=stderr, start_new_session=True)
 
 
+def missing_programs(argv: Sequence[str]) -> list[str]:
+    """The programs of a launcher command line (``stdbuf -o0 -e0 mpirun -np 2 liggghts ...``) not found on PATH."""
+    programs = [argv[0]] + [word for word in argv[1:] if word in ("mpirun", "liggghts")]
+    return [name for name in programs if shutil.which(name) is None and not Path(name).is_file()]
+
+
 def mpi_prefix(ranks: int) -> list[str]:
     """The launcher words for ``ranks`` MPI ranks (empty for one rank: no mpirun start-up cost)."""
     if ranks <= 1:

@@ -251,6 +251,13 @@ def read_run_record(paths: RunPaths) -> tuple[dict[str, Any], dict[str, Any]]:
             raise LayoutError(f"{paths.run_json}: {block}.{key} = {json.dumps(value)[:40]} is not a "
                               f"{'whole number >= 0' if whole else 'positive number'}; the file is damaged or was "
                               f"edited by hand: plan the campaign again (campaign plan SPEC --out DIR)")
+    domain = blocks["derived"].get("domain_m")  # type: ignore[union-attr]
+    if domain is not None and not (isinstance(domain, dict) and all(
+            isinstance(domain.get(k), (int, float)) and not isinstance(domain.get(k), bool)
+            and math.isfinite(domain[k]) for k in ("xlo", "xhi", "zlo"))):
+        raise LayoutError(f"{paths.run_json}: derived.domain_m = {json.dumps(domain)[:60]} is not the simulation box "
+                          f"(xlo, xhi, zlo in m); the file is damaged or was edited by hand: plan the campaign again "
+                          f"(campaign plan SPEC --out DIR)")
     return blocks["si"], blocks["derived"]  # type: ignore[return-value]
 
 

@@ -119,9 +119,12 @@ def test_predict_refuses_a_folder_that_is_not_planned_and_a_bad_mu(tmp_path: Pat
     folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
     assert main(["predict", str(folder), "--mu", "-1"]) == 2
     assert "--mu = -1.0 is not allowed: the assumed basal friction" in capsys.readouterr().err
-    broken = hand_made_campaign(tmp_path / "broken", {"x": {k: v for k, v in DEMO_SI.items() if k != "shake_s"}})
-    assert main(["predict", str(broken)]) == 2
-    assert "si.shake_s" in capsys.readouterr().err
+    broken = hand_made_campaign(tmp_path / "broken", {"x": {k: v for k, v in DEMO_SI.items() if k != "shake_s"},
+                                                      "y": DEMO_SI})
+    assert main(["predict", str(broken)]) == 1  # one bad file skips its run; the other is predicted
+    err = capsys.readouterr().err
+    assert "campaign predict: skipped x: run x: run.json has no usable si.shake_s" in err
+    assert (broken / "predictions" / "y.csv").is_file() and not (broken / "predictions" / "x.csv").exists()
 
 
 def test_predict_after_campaign_plan(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -160,18 +163,38 @@ def test_the_range_ends_are_allowed(tmp_path: Path) -> None:
     assert predict.predict_campaign(folder, mu=2.0)[0].w3_slope_m3_s == 0  # mu >= Gamma: no spreading
 
 
-def test_the_step_limit_is_one_line_exit_1_and_nothing_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                                capsys: pytest.CaptureFixture[str]) -> None:
-    from campaign.errors import RunError
-
-    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI, "second": DEMO_SI})
-    real_spread = continuum.spread
-    monkeypatch.setattr(predict, "spread", lambda *args, **kw: real_spread(*args, **kw, max_steps=20))
-    with pytest.raises(RunError, match=r"run demo: the continuum prediction with mu = 0.7 over 1 s needs about "
-                       r"[\d,]+ time steps \(limit 20\); assume a larger --mu \(e.g. 0.7\) or shorten shake_s; "
-                       r"nothing was written"):
-        predict.predict_campaign(folder)
-    assert main(["predict", str(folder)]) == 1
+def test_a_run_over_the_time_budget_is_skipped_and_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    long = dict(DEMO_SI, frequency_hz=200.0, shake_s=1000.0)  # hours of the continuum model
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI, "long": long})
+    assert main(["predict", str(folder), "--budget-s", "2"]) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err and "needs about" in err
-    assert not (folder / "prediction.csv").exists() and not (folder / "predictions").exists()
+    assert re.search(r"^campaign predict: skipped long: the continuum prediction over 1e\+03 s would take about "
+                     r"[\d.e+]+ s \([\d.e+]+ time steps\), over the time budget of 2 s per run \(--budget-s\); raise "
+                     r"--budget-s, shorten shake_s or assume a larger --mu$", err, re.M), err
+    rows = {row["run_id"]: row for row in read_csv(folder / "prediction.csv")}
+    assert rows["demo"]["skipped"] == "" and float(rows["demo"]["w3_slope_m3_s"]) > 0
+    assert rows["long"]["skipped"].startswith("the continuum prediction over 1e+03 s would take about")
+    assert rows["long"]["w3_slope_m3_s"] == "nan"
+    assert not (folder / "predictions" / "long.csv").exists()
+
+
+def test_a_run_that_reaches_the_step_limit_is_skipped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """The estimate is below the budget but the model needs more steps than the budget allows (an
+    underestimate the real estimate does not make on demand: it is faked)."""
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
+    monkeypatch.setattr(predict, "estimated_seconds", lambda *args: (0.1, 100.0, 1.0))  # 1 s a step
+    assert main(["predict", str(folder), "--budget-s", "5"]) == 1  # allows max(1000, 3 x 5 / 1) steps
+    err = capsys.readouterr().err
+    assert re.search(r"skipped demo: the continuum prediction with mu = 0.7 over 1 s needs about [\d,]+ time steps "
+                     r"\(limit 1,000\), over the time budget of 5 s per run", err), err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("budget", ["0", "-1", "nan"])
+def test_a_budget_that_is_not_positive_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                  budget: str) -> None:
+    folder = hand_made_campaign(tmp_path / "camp", {"demo": DEMO_SI})
+    assert main(["predict", str(folder), "--budget-s", budget]) == 2
+    assert "the time budget per run must be above 0 s; the default is 10 s" in capsys.readouterr().err
+    assert not (folder / "prediction.csv").exists()
