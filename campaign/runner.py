@@ -21,23 +21,22 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
 
-import psutil
-
 from campaign import shell
 from campaign.calibrate import write_calibration
 from campaign.claims import CLAIM_WAIT_S, LockWaitStopped, claim_lock, still_planned
+from campaign.processes import GRACE_S, stop_orphan, stop_process_group
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.layout import CampaignLayout, RunPaths
 from campaign.progress import ThermoTail
 from campaign.recovery import rerun_hint
-from campaign.state import (DAMAGED, DONE, EDITED_DECK, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING,
-                            START_TIME_TOLERANCE_S, RunState, hostname, missing_input, orphan_child_alive, other_host,
-                            own_identity, process_started, read_state, recorded_state, same_process_alive,
-                            stale_reason, utc_now, write_state)
+from campaign.state import (DAMAGED, DONE, EDITED_DECK, FAILED, MISSING_DECK, RETAKEN_CAUSES, RUNNING, RunState,
+                            hostname, missing_input, other_host, own_identity, process_started, read_state,
+                            recorded_state, stale_reason, utc_now, write_state)
 from campaign.verdict import RunScales, Verdict, judge
 
-__all__ = ["CLAIM_WAIT_S", "RunOutcome", "StopRequest", "check_programs", "claim_lock", "judge", "kept_finished",
-           "run_one", "run_task", "settle_rebuilt", "stop_on_signals", "stop_orphan"]
+__all__ = ["CLAIM_WAIT_S", "GRACE_S", "RunOutcome", "StopRequest", "check_programs", "claim_lock", "judge",
+           "kept_finished", "run_one", "run_task", "settle_rebuilt", "stop_on_signals", "stop_orphan",
+           "stop_process_group"]
 
 #: seconds between two looks at a running run (screen tail, timeout, stop request); the exit itself is seen at once
 POLL_S = 1.0
@@ -46,8 +45,6 @@ POLL_S = 1.0
 SIGNAL_RACE_S = 2.0
 #: what LIGGGHTS writes in its working folder when SIGINT/SIGTERM stops it
 FORCED_RESTARTS = "restart_forced_liggghts_*.data"
-#: seconds a stopped run gets between SIGTERM and SIGKILL
-GRACE_S = 5.0
 
 StepCallback = Callable[[str, int, int], None]
 
@@ -215,67 +212,6 @@ def _clear_outputs(paths: RunPaths) -> None:
     if paths.dumps.is_dir():
         shutil.rmtree(paths.dumps)
     paths.dumps.mkdir(parents=True, exist_ok=True)
-
-
-# --- stopping processes -------------------------------------------------------------------------------------
-
-
-def _signal_group(pgid: int, sig: int) -> bool:
-    try:
-        os.killpg(pgid, sig)
-    except (ProcessLookupError, PermissionError):
-        return False
-    return True
-
-
-def _session_members(sid: int, not_before: float | None = None) -> list[psutil.Process]:
-    """The processes of session ``sid`` (a run's launcher and its MPI ranks, which get process groups of their
-    own), started no earlier than ``not_before`` (so a reused id never names someone else's processes)."""
-    members = []
-    for process in psutil.process_iter():
-        try:
-            if os.getsid(process.pid) != sid or process.status() == psutil.STATUS_ZOMBIE:
-                continue
-            if not_before is not None and process.create_time() < not_before - START_TIME_TOLERANCE_S:
-                continue
-        except (ProcessLookupError, PermissionError, psutil.Error):
-            continue
-        members.append(process)
-    return members
-
-
-def _kill_session(sid: int, not_before: float | None) -> None:
-    """SIGKILL every process left in session ``sid``, and wait until they are gone."""
-    members = _session_members(sid, not_before)
-    for process in members:
-        try:
-            process.kill()
-        except psutil.Error:
-            pass
-    psutil.wait_procs(members, timeout=GRACE_S)
-
-
-def stop_process_group(proc: subprocess.Popen, grace_s: float = GRACE_S, started: float | None = None) -> None:
-    """SIGTERM the launcher's process group (mpirun passes it to its ranks), SIGKILL the session after ``grace_s``."""
-    _signal_group(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout=grace_s)
-    except subprocess.TimeoutExpired:
-        _signal_group(proc.pid, signal.SIGKILL)
-        proc.wait()
-    _kill_session(proc.pid, started)  # ranks that outlived their launcher
-
-
-def stop_orphan(state: RunState, grace_s: float = GRACE_S) -> None:
-    """Stop the LIGGGHTS processes a dead runner left behind (this host; same process start times only)."""
-    if state.child_pid is None or other_host(state):
-        return
-    if orphan_child_alive(state):
-        _signal_group(state.child_pid, signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        while time.monotonic() < deadline and same_process_alive(state.child_pid, state.child_started):
-            time.sleep(0.1)
-    _kill_session(state.child_pid, state.child_started)
 
 
 # --- one run --------------------------------------------------------------------------------------------------
