@@ -105,6 +105,8 @@ def spreading_series(layout: CampaignLayout, table: pd.DataFrame) -> list[Spread
     out = []
     for _, row in table.iterrows():
         path = layout.results_for_run(str(row["run_id"])).spreading
+        if row["flag"] in ("read_error", "damaged_dump"):  # its files could not be read: spreading.csv is older
+            continue
         if not path.is_file() or not math.isfinite(float(row["amplitude_m"])):
             continue
         frames = pd.read_csv(path)

@@ -234,7 +234,7 @@ def write_spreading_outputs(out: Path, frames: pd.DataFrame, result: SpreadingRe
 
 #: what run.json must hold for postprocess: block, key, and whether it is a whole number
 RUN_JSON_NUMBERS = (("si", "slice_width_m", False), ("si", "grain_diameter_m", False), ("si", "amplitude_m", False),
-                    ("si", "frequency_hz", False), ("derived", "timestep_s", False),
+                    ("si", "frequency_hz", False), ("si", "tray_length_m", False), ("derived", "timestep_s", False),
                     ("derived", "shake_start_step", True))
 
 

@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from campaign import atomic
+from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.parameters import PARAMETERS
 from campaign.state import read_state
@@ -36,6 +37,7 @@ from postprocess.campaignfigures import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
 from postprocess.frictionlaw import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
+from postprocess.pipeline import read_run_record
 from postprocess.spreading import USABLE_FLAGS
 
 Progress = Callable[[str], None]
@@ -58,15 +60,29 @@ def _relative(path: Path, layout: CampaignLayout) -> str:
     return path.relative_to(layout.results_dir).as_posix()
 
 
-def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool) -> RunArtifacts:
-    """The ParaView series, the Parquet profiles and (optionally) the snapshots of one run."""
+#: flags of a run whose files could not be read: nothing is made from them (the row's reason says why)
+UNREADABLE_FLAGS = ("read_error", "damaged_dump")
+
+
+def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool, flag: str = "") -> RunArtifacts:
+    """The ParaView series, the Parquet profiles and (optionally) the snapshots of one run.
+
+    A run whose dumps or run.json could not be read (``flag`` in :data:`UNREADABLE_FLAGS`, or a run.json that
+    is damaged now) gets a note instead, and the other runs go on.
+    """
     paths, results = layout.run(run_id), layout.results_for_run(run_id)
     made = RunArtifacts(run_id)
+    if flag in UNREADABLE_FLAGS:
+        made.note = f"not made: the run is flagged {flag} in runs.csv"
+        return made
+    try:
+        si, derived = read_run_record(paths)
+    except LayoutError as exc:
+        made.note = f"not made: {exc}"
+        return made
     parquet = write_profiles_parquet(results)
     if parquet is not None:
         made.parquet = _relative(parquet, layout)
-    run = paths.read_run_json()
-    derived, si = run["derived"], run["si"]
     if not paths.dump_files():
         made.note = "no dumps"
         return made
@@ -128,16 +144,16 @@ def core_hours(layout: CampaignLayout) -> tuple[float, float, int]:
 def provenance(layout: CampaignLayout) -> dict[str, str]:
     """Where the numbers come from: versions of the tool, LIGGGHTS, templates, libraries; hashes."""
     out: dict[str, str] = {}
-    if layout.plan.is_file():
+    try:
         plan = json.loads(layout.plan.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # no plan.json, or a damaged one: its lines are left out
+        plan = {}
+    if isinstance(plan, dict) and plan:
         out.update({"campaign version": str(plan.get("package_version")), "spec sha256": str(plan.get("spec_sha256"))})
-    for run_id in layout.run_ids():
-        run_json = layout.run(run_id).run_json
-        if run_json.is_file():
-            record = json.loads(run_json.read_text(encoding="utf-8")).get("provenance", {})
-            out.update({"LIGGGHTS": str(record.get("liggghts_version")),
-                        "deck templates sha256": str(record.get("template_sha256"))})
-            break
+    record = _first_run_record(layout).get("provenance")
+    if isinstance(record, dict):
+        out.update({"LIGGGHTS": str(record.get("liggghts_version")),
+                    "deck templates sha256": str(record.get("template_sha256"))})
     from postprocess.pipeline import ANALYSIS_VERSION
 
     out["analysis version"] = str(ANALYSIS_VERSION)
@@ -188,8 +204,8 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
     figures = draw_figures(layout, table, result)
     say(f"wrote {len(figures)} figures to {layout.figures_dir}")
     artifacts = []
-    for run_id in table["run_id"]:
-        artifacts.append(run_artifacts(layout, str(run_id), snapshots))
+    for run_id, flag in zip(table["run_id"], table["flag"]):
+        artifacts.append(run_artifacts(layout, str(run_id), snapshots, str(flag)))
         say(f"{run_id}: ParaView series{' and 3D snapshots' if snapshots else ''} written")
     points, points_source = points_table(layout, table)
     spec = layout.spec.read_text(encoding="utf-8") if layout.spec.is_file() else ""
@@ -202,12 +218,23 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
     return layout.report
 
 
-def _contact_friction(layout: CampaignLayout) -> float | None:
+def _first_run_record(layout: CampaignLayout) -> dict[str, Any]:
+    """The first run.json of the plan that can be read (a damaged one is passed over), or {}."""
     for run_id in layout.run_ids():
-        run_json = layout.run(run_id).run_json
-        if run_json.is_file():
-            return float(json.loads(run_json.read_text(encoding="utf-8"))["si"].get("tray_friction", math.nan))
-    return None
+        try:
+            return layout.run(run_id).read_run_json()
+        except LayoutError:
+            continue
+    return {}
+
+
+def _contact_friction(layout: CampaignLayout) -> float | None:
+    record = _first_run_record(layout)
+    si = record.get("si")
+    if not record:
+        return None
+    value = si.get("tray_friction") if isinstance(si, dict) else None
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
 
 
 # ---------------------------------------------------------------- the page

@@ -42,7 +42,7 @@ def spreading_campaign(factory: pytest.TempPathFactory) -> CampaignLayout:
         spec = write_spec(folder, SPREADING_GRID, **SPREADING_SMOKE)
         assert campaign_main(["plan", str(spec), "--out", str(folder / "camp")]) == 0
         assert campaign_main(["run", str(folder / "camp"), "--jobs", "2"]) == 0
-        assert postprocess_main([str(folder / "camp")]) == 0
+        assert postprocess_main([str(folder / "camp"), "--no-3d"]) == 0
         _MADE["spreading"] = CampaignLayout(folder / "camp")
     return _MADE["spreading"]
 

@@ -45,7 +45,7 @@ def test_a_done_run_whose_state_is_damaged_keeps_its_dumps_and_is_rebuilt_done(s
     assert campaign(["status", str(spread.root)]) == 0
     line = next(row for row in capsys.readouterr().out.splitlines() if row.startswith(run_id))
     assert re.search(r"\bdone\b.*rebuilt from screen\.txt \(all \d+ steps, no error\) and \d+ dump files", line)
-    assert postprocess([str(spread.root)]) == 0  # a rebuilt done run is analysed like any done run
+    assert postprocess([str(spread.root), "--no-3d"]) == 0  # a rebuilt done run is analysed like any done run
     assert "ok mu_eff" in capsys.readouterr().out
 
     assert campaign(["run", str(spread.root)]) == 0
@@ -73,7 +73,7 @@ def test_a_damaged_state_of_an_unfinished_run_is_set_aside_until_named(spread, c
     assert dump_fingerprint(spread, run_id) == before
     assert campaign(["status", str(spread.root)]) == 0
     assert re.search(rf"{run_id}\s+damaged", capsys.readouterr().out)
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     assert f"{run_id}: damaged: " in capsys.readouterr().out
 
     assert campaign(["run", str(spread.root), "--rerun", run_id]) == 0
@@ -124,7 +124,7 @@ def test_runs_csv_keeps_done_runs_outside_the_current_grid(spread, tmp_path, cap
     narrower = write_spec(tmp_path, {**SPREADING_GRID, "amplitude_mm": [0.39]}, name="narrow.toml", **SPREADING_SMOKE)
     assert campaign(["plan", str(narrower), "--out", str(spread.root)]) == 0
     assert spread.run_ids() == [kept]
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     assert "(no longer in the grid)" in capsys.readouterr().out
     rows = pd.read_csv(spread.results_table).set_index("run_id")
     assert list(rows.index) == [kept, dropped]

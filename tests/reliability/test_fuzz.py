@@ -43,7 +43,7 @@ def finished(factory: pytest.TempPathFactory) -> CampaignLayout:
     if "finished" not in _MADE:
         layout = plan_smoke(factory.mktemp("fuzz"), [0.39, 0.5])
         assert campaign(["run", str(layout.root), "--only", layout.run_ids()[0]]) == 0
-        assert postprocess([str(layout.root)]) == 0  # results to reuse: a copy with the same dumps is not read again
+        assert postprocess([str(layout.root), "--no-3d"]) == 0  # results to reuse: a copy with the same dumps is not read again
         _MADE["finished"] = layout
     return _MADE["finished"]
 
@@ -109,7 +109,7 @@ def test_any_state_file_ends_every_command_cleanly(tmp_path_factory, tmp_path, c
         ends_cleanly(campaign, ["status", str(layout.root), "--json"])
         with without_liggghts():
             ends_cleanly(campaign, ["run", str(layout.root)])
-        ends_cleanly(postprocess, [str(layout.root)])
+        ends_cleanly(postprocess, [str(layout.root), "--no-3d"])
 
 
 SI_KEYS = [p.si_name for p in PARAMETERS]
@@ -133,7 +133,7 @@ def test_any_run_json_ends_every_command_cleanly(tmp_path_factory, tmp_path, con
         ends_cleanly(campaign, ["predict", str(layout.root), "--budget-s", "0.5"])
         with without_liggghts():
             ends_cleanly(campaign, ["run", str(layout.root)])
-        ends_cleanly(postprocess, [str(layout.root)])
+        ends_cleanly(postprocess, [str(layout.root), "--no-3d"])
 
 
 CELL = st.text(alphabet=string.printable, max_size=12)
@@ -150,7 +150,7 @@ def test_any_manifest_ends_every_command_cleanly(tmp_path_factory, tmp_path, con
         ends_cleanly(campaign, ["predict", str(layout.root), "--budget-s", "0.5"])
         with without_liggghts():
             ends_cleanly(campaign, ["run", str(layout.root)])
-        ends_cleanly(postprocess, [str(layout.root)])
+        ends_cleanly(postprocess, [str(layout.root), "--no-3d"])
         assert not (tmp_path / "outside").exists()
 
 

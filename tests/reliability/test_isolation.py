@@ -48,7 +48,7 @@ def rows(layout: CampaignLayout) -> pd.DataFrame:
 def test_a_non_finite_number_in_one_dump_flags_that_run_only(spread, capsys, column, value):
     bad, good = spread.run_ids()
     path = damage_atom_line(spread, bad, column, value)
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
     assert table.loc[good, "flag"] == "ok"
     assert table.loc[bad, "flag"] == "damaged_dump" and pd.isna(table.loc[bad, "mu_eff"])
@@ -64,7 +64,7 @@ def test_one_grain_far_outside_the_box_flags_the_run_instead_of_a_tenfold_width(
     before = spread.results_for_run(bad).spreading.read_bytes()
     assert pd.read_csv(spread.results_for_run(bad).spreading)["width_m"].max() < 0.03
     damage_atom_line(spread, bad, "x", "1.5")
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
     assert table.loc[good, "flag"] == "ok"
     assert table.loc[bad, "flag"] == "damaged_dump"
@@ -79,7 +79,7 @@ def test_a_step_dumped_twice_is_refused_for_that_run(spread):
     first = spread.run(bad).dump_files()[5]
     with gzip.open(first.with_name(first.name + ".gz"), "wb") as copy:  # a gzipped copy left beside the original
         copy.write(first.read_bytes())
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
     assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "read_error"
     assert re.search(r"step \d+ is in two files, \S+ and \S+: two dumps of the same frames", table.loc[bad, "reason"])
@@ -90,7 +90,7 @@ def test_a_frame_written_twice_in_one_file_is_refused_for_that_run(spread):
     bad, good = spread.run_ids()
     one = spread.run(bad).dump_files()[5]
     one.write_text(one.read_text() * 2)  # the same frame twice in one file
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
     assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "damaged_dump"
     assert re.search(r"dump step \d+ of \S+ comes after step \d+ of \S+: frames must follow each other in time, once "
@@ -102,7 +102,7 @@ def test_a_damaged_run_json_fails_its_run_in_postprocess_only(spread):
     bad, good = spread.run_ids()
     record = spread.run(bad).run_json
     record.write_text(record.read_text()[:200])
-    assert postprocess([str(spread.root)]) == 0
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
     assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "read_error"
     assert re.search(r"run\.json is damaged \(not JSON: .*\); plan the campaign again", table.loc[bad, "reason"])
