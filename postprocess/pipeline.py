@@ -46,7 +46,7 @@ from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
 from postprocess.frames import DamagedDump, FrameTable, measure_frames
 from postprocess.overlaps import run_overlaps
-from postprocess.points import combine_points
+from postprocess.points import POINT_PARAMETERS, combine_points
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
@@ -346,8 +346,9 @@ def _point_records(layout: CampaignLayout, table: pd.DataFrame) -> dict[str, dic
             si = layout.run(run_id).read_run_json().get("si")
         except (LayoutError, OSError, ValueError):
             continue
-        if isinstance(si, dict):
-            records[run_id] = si
+        if isinstance(si, dict) and all(isinstance(si.get(name), (int, float, str, bool, type(None)))
+                                        for name in POINT_PARAMETERS):
+            records[run_id] = si  # a damaged block (a list where a number belongs) joins no point
     return records
 
 

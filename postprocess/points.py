@@ -68,10 +68,13 @@ def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, Mapping[str, Any]
     runs : pandas.DataFrame
         Rows of runs.csv (at least ``run_id, flag, mu_eff, mu_eff_stderr, w3_slope_m3_s, gamma``).
     si_by_run : mapping
-        ``run_id -> si`` for every run of ``runs``.
+        ``run_id -> si`` for the runs of ``runs`` whose run.json could be read; a run missing here (its run.json
+        damaged) joins no point.
     """
     groups: dict[tuple[tuple[str, Any], ...], list[int]] = {}
     for position, run_id in enumerate(runs["run_id"]):
+        if run_id not in si_by_run:
+            continue
         groups.setdefault(point_key(si_by_run[run_id]), []).append(position)
     varying = [name for name in sorted(POINT_PARAMETERS)
                if len({dict(key).get(name) for key in groups}) > 1

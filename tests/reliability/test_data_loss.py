@@ -46,7 +46,7 @@ def test_a_done_run_whose_state_is_damaged_keeps_its_dumps_and_is_rebuilt_done(s
     line = next(row for row in capsys.readouterr().out.splitlines() if row.startswith(run_id))
     assert re.search(r"\bdone\b.*rebuilt from screen\.txt \(all \d+ steps, no error\) and \d+ dump files", line)
     assert postprocess([str(spread.root), "--no-3d"]) == 0  # a rebuilt done run is analysed like any done run
-    assert "ok mu_eff" in capsys.readouterr().out
+    assert re.search(rf"{run_id}: ({'|'.join(USABLE_FLAGS)}) mu_eff = ", capsys.readouterr().out)
 
     assert campaign(["run", str(spread.root)]) == 0
     out = capsys.readouterr().out

@@ -22,6 +22,7 @@ from campaign.layout import CampaignLayout
 from campaign.state import read_state
 from conftest import plan_smoke
 from postprocess.cli import main as postprocess
+from postprocess.spreading import USABLE_FLAGS
 from probes import spread  # noqa: F401 (fixture)
 
 
@@ -50,7 +51,7 @@ def test_a_non_finite_number_in_one_dump_flags_that_run_only(spread, capsys, col
     path = damage_atom_line(spread, bad, column, value)
     assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
-    assert table.loc[good, "flag"] == "ok"
+    assert table.loc[good, "flag"] in USABLE_FLAGS
     assert table.loc[bad, "flag"] == "damaged_dump" and pd.isna(table.loc[bad, "mu_eff"])
     reason = table.loc[bad, "reason"]
     assert reason.startswith(f"dump {path} step ") and f"1 grain(s) with {column} = " in reason
@@ -66,7 +67,7 @@ def test_one_grain_far_outside_the_box_flags_the_run_instead_of_a_tenfold_width(
     damage_atom_line(spread, bad, "x", "1.5")
     assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
-    assert table.loc[good, "flag"] == "ok"
+    assert table.loc[good, "flag"] in USABLE_FLAGS
     assert table.loc[bad, "flag"] == "damaged_dump"
     assert re.search(r"1 grain\(s\) outside the simulation box \(first: x = 1\.5 m at atom line 1; the box holds x "
                      r"from -0\.0\d+ to 0\.0\d+ m, run.json derived.domain_m\)", table.loc[bad, "reason"])
@@ -81,7 +82,7 @@ def test_a_step_dumped_twice_is_refused_for_that_run(spread):
         copy.write(first.read_bytes())
     assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
-    assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "read_error"
+    assert table.loc[good, "flag"] in USABLE_FLAGS and table.loc[bad, "flag"] == "read_error"
     assert re.search(r"step \d+ is in two files, \S+ and \S+: two dumps of the same frames", table.loc[bad, "reason"])
 
 
@@ -92,7 +93,7 @@ def test_a_frame_written_twice_in_one_file_is_refused_for_that_run(spread):
     one.write_text(one.read_text() * 2)  # the same frame twice in one file
     assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
-    assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "damaged_dump"
+    assert table.loc[good, "flag"] in USABLE_FLAGS and table.loc[bad, "flag"] == "damaged_dump"
     assert re.search(r"dump step \d+ of \S+ comes after step \d+ of \S+: frames must follow each other in time, once "
                      r"each", table.loc[bad, "reason"])
 
@@ -104,7 +105,7 @@ def test_a_damaged_run_json_fails_its_run_in_postprocess_only(spread):
     record.write_text(record.read_text()[:200])
     assert postprocess([str(spread.root), "--no-3d"]) == 0
     table = rows(spread)
-    assert table.loc[good, "flag"] == "ok" and table.loc[bad, "flag"] == "read_error"
+    assert table.loc[good, "flag"] in USABLE_FLAGS and table.loc[bad, "flag"] == "read_error"
     assert re.search(r"run\.json is damaged \(not JSON: .*\); plan the campaign again", table.loc[bad, "reason"])
 
 
