@@ -85,8 +85,10 @@ def claim_lock(layout: CampaignLayout, *, stop: Stopping | None = None, what: st
             except Timeout:
                 noticed = _check_wait(layout, start, stop, noticed, notice)
         try:
-            atomic.write_json(holder_path(layout), {"pid": os.getpid(), "host": hostname(), "command": what,
-                                                    "since": utc_now()})
+            holder = holder_path(layout)
+            for stale in holder.parent.glob(f".{holder.name}.*.tmp"):  # a holder killed in its write (kill -9)
+                stale.unlink(missing_ok=True)  # under the lock: no one else writes the record now
+            atomic.write_json(holder, {"pid": os.getpid(), "host": hostname(), "command": what, "since": utc_now()})
             yield
         finally:
             lock.release()

@@ -119,6 +119,7 @@ def test_a_failed_run_of_the_second_array_is_resubmitted_alone(cluster_of_4, cam
     rows = status(layout, capsys)
     assert {r: rows[r]["state"] for r in ids} == {**dict.fromkeys(ids, "done"), broken: "failed"}
     assert rows[broken]["job_id"] == f"{second.job_id}_1"
+    assert read_state(layout.run(broken)).cause == "edited_deck"  # refused before LIGGGHTS started
 
     deck.write_text(intact)
     out, _ = submit(layout, capsys, "--only-failed")
@@ -130,7 +131,8 @@ def test_a_failed_run_of_the_second_array_is_resubmitted_alone(cluster_of_4, cam
     job_ended(layout, third.job_id, 1)
     rows = status(layout, capsys)
     assert {r: rows[r]["state"] for r in ids} == dict.fromkeys(ids, "done")
-    assert {r: read_state(layout.run(r)).attempt for r in ids} == {**dict.fromkeys(ids, 1), broken: 2}
+    # the edited deck was refused before LIGGGHTS started (edited_deck), so the resubmitted task made its one attempt
+    assert {r: read_state(layout.run(r)).attempt for r in ids} == dict.fromkeys(ids, 1)
 
 
 @runs_liggghts

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from campaign.cli import main as campaign
-from campaign.claims import claim_lock
+from campaign.claims import claim_lock, holder_path
 from campaign.layout import CampaignLayout
 from campaign.progress import ThermoTail
 from campaign.state import read_state
@@ -132,3 +132,13 @@ def test_a_runner_never_starts_a_run_a_replan_removed(tmp_path):
     assert read_state(layout.run(removed)).state == "planned" and not layout.run(removed).screen.exists()
     assert re.search(rf"{removed} skipped: no longer in the plan of \S+ \(a re-plan removed it while this runner "
                      rf"worked\): not started", out), out
+
+
+def test_a_holder_record_left_half_written_by_a_killed_runner_is_swept_under_the_lock(tmp_path):
+    layout = CampaignLayout(tmp_path)
+    holder = holder_path(layout)
+    stale = holder.parent / f".{holder.name}.abc123.tmp"
+    stale.write_text('{"pid": 1')  # kill -9 between mkstemp and os.replace
+    with claim_lock(layout, what="test"):
+        assert holder.exists()
+    assert not stale.exists() and not list(tmp_path.glob(".*.tmp"))
