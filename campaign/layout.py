@@ -27,6 +27,7 @@
         screen.txt         LIGGGHTS screen output
         log.liggghts       LIGGGHTS log
         dumps/dump.<step>.txt   text dumps of the shaking phase
+        basal.txt          the floor's force on the layer and the layer's velocity, ~32 samples per period
       results/
         runs.csv           one row per processed run (every done run, those no longer planned marked)
         friction_law.json  the friction law across runs (Eq. (9), mu_P(I), zeta, Eq. (10))
@@ -80,6 +81,8 @@ LOG = "log.liggghts"
 DUMPS = "dumps"
 #: What a run id is made of: it names a folder in runs/ (campaign.plan.make_run_id writes such ids)
 RUN_ID = re.compile(r"[A-Za-z0-9_.+\-]{1,200}")
+#: The floor's force on the layer and the layer's velocity while it shakes (fix ave/time; docs/run-json.md).
+BASAL = "basal.txt"
 #: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
 DUMP_PATTERN = "dumps/dump.*.txt"
 
@@ -119,6 +122,11 @@ class RunPaths:
     def damaged_state(self) -> Path:
         """Where a damaged state file is kept when the run's state is rebuilt from its outputs."""
         return self.root / f"{STATE}.damaged"
+
+    @property
+    def basal(self) -> Path:
+        """The floor's force on the layer and its velocity relative to the tray, ~32 samples per period."""
+        return self.root / BASAL
 
     @property
     def screen(self) -> Path:

@@ -52,6 +52,9 @@ class Parameter:
     #: For a key whose default is unset (None): the value an example spec shows, and the README's default text.
     example: Any = None
     unset: str = ""
+    #: the switch of an optional stage this key belongs to (``precompaction``): while the switch is ``"off"`` the
+    #: key changes no deck and stays out of the run id, so runs planned before the stage existed keep their ids
+    stage: str | None = None
 
     def range_text(self) -> str:
         """The allowed range in words, with the unit: ``0 < value <= 5 mm``."""
@@ -146,6 +149,20 @@ PARAMETERS: tuple[Parameter, ...] = (
        "'tray': still floor and end walls, the pseudo-force m a w^2 cos(wt) on the grains; 'lab': the floor and "
        "end walls as meshes moving together as a(cos wt - 1)",
        choices=("tray", "lab")),
+    # --- preparation: an optional stage in the confining box before release (README: why it is off) ---
+    _p("precompaction", "precompaction", 1.0, "", str, "off",
+       "pre-compaction in the confining box before release: 'x' shakes it horizontally (the paper's preparation, "
+       "40 Hz for a minute), 'z' vertically; 'off' releases the poured, settled layer",
+       choices=("off", "x", "z"), stage="precompaction"),
+    _p("precompaction_frequency_hz", "precompaction_frequency_hz", 1.0, "Hz", float, 40.0,
+       "frequency of the pre-compaction shaking (the paper: 40 Hz)", low=1.0, high=200.0, stage="precompaction"),
+    _p("precompaction_gamma", "precompaction_gamma", 1.0, "", float, 1.5,
+       "peak acceleration a w^2/g of the pre-compaction shaking", low=0.0, high=5.0, low_open=True,
+       stage="precompaction",
+       why_range="measured at 1.5, 2 and 3; above 5 grains are thrown out of the box"),
+    _p("precompaction_periods", "precompaction_periods", 1.0, "", int, 20,
+       "periods of pre-compaction shaking (the paper's minute at 40 Hz is 2400), then 0.02 s at rest in the box",
+       low=1, high=10000, stage="precompaction"),
     # --- cost model (changes no deck) ---
     _p("throughput_particle_steps_per_core_s", "throughput_particle_steps_per_core_s", 1.0,
        "particle-steps/(core s)", float, 5.5e6,
@@ -160,6 +177,11 @@ PARAMETERS: tuple[Parameter, ...] = (
 )
 
 BY_KEY: dict[str, Parameter] = {p.key: p for p in PARAMETERS}
+
+
+def is_active(param: Parameter, params: dict[str, Any]) -> bool:
+    """Whether ``param`` changes the run ``params`` describe: always, unless its stage is switched ``"off"``."""
+    return param.stage is None or params[param.stage] != "off"
 
 #: Scene scale per preset: explicit keys in the spec override these.
 PRESETS: dict[str, dict[str, Any]] = {

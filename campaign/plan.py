@@ -25,10 +25,10 @@ from campaign.atomic import Replacement, write_if_changed, write_json
 from campaign.calibrate import measured_throughput
 from campaign.claims import claim_lock
 from campaign.estimate import PlanTotals, check_limits, check_memory, frames_of, size_words
-from campaign.layout import DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
+from campaign.layout import BASAL, DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
 from campaign.errors import LayoutError, SpecError
 from campaign.friction import expected_friction, measured_runs
-from campaign.parameters import BY_KEY, PARAMETERS
+from campaign.parameters import BY_KEY, PARAMETERS, is_active
 from campaign.render import render, templates_sha256
 from campaign.scene import Scene, build_scene, study_overrides, to_si
 from campaign.shell import liggghts_version
@@ -91,11 +91,12 @@ MAX_WARNINGS = 200
 
 
 def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
-    """A readable, stable id: the paper's a, f, S, the replicate, any other grid axis, and a parameter hash."""
+    """A readable, stable id: the paper's a, f, S, the replicate, any other grid axis that changes the run, and a
+    parameter hash."""
     parts = [f"a{params['amplitude_mm']:g}mm", f"f{params['frequency_hz']:g}Hz", f"S{params['section_mm2']:g}mm2",
              f"r{params['seed']}"]
     for key in grid_keys:
-        if key not in ("amplitude_mm", "frequency_hz", "section_mm2", "seed"):
+        if key not in ("amplitude_mm", "frequency_hz", "section_mm2", "seed") and is_active(BY_KEY[key], params):
             value = params[key]
             parts.append(f"{key}{value:g}" if isinstance(value, (int, float)) else f"{key}-{value}")
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
@@ -104,7 +105,12 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
 def _scenes(spec: Spec, throughput: float | None, measured: list[Any]) -> Iterator[tuple[dict[str, Any], Scene]]:
     """Each run's parameters and scene, in grid order; the spreading warnings assume the friction
     :func:`campaign.friction.expected_friction` gives (the spec's ``expected_mu``, else the measured mu_eff)."""
+    seen: set[str] = set()
     for params in spec.runs():
+        run_id = make_run_id(params, spec.id_keys(params))
+        if run_id in seen:
+            continue  # the same run again: a grid axis of a stage that this run has off
+        seen.add(run_id)
         si = to_si(params)
         friction = expected_friction(si, float(gamma(si["amplitude_m"], si["frequency_hz"])), measured)
         yield params, build_scene(params, throughput=throughput, friction=friction)
@@ -123,7 +129,8 @@ def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float
         run_id = make_run_id(params, spec.id_keys(params))
         si = to_si(params)
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
-                   "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN}
+                   "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
+                   "basal_file": BASAL}
         deck = render(FRAME_TEMPLATES[si["frame"]], context)
         meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
                   for name in TRAY_MESHES} if si["frame"] == "lab" else {}

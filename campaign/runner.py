@@ -204,10 +204,10 @@ def _claim(layout: CampaignLayout, paths: RunPaths, *, ranks: int, command: list
 
 
 def _clear_outputs(paths: RunPaths) -> None:
-    """Remove what an earlier attempt of this run wrote (screen, log, dumps, the restart LIGGGHTS writes when
-    it is stopped, the temporary file of an atomic write its runner was killed in); nothing outside the run's
-    folder."""
-    for path in (paths.screen, paths.log, *paths.root.glob(".*.tmp"), *paths.root.glob(FORCED_RESTARTS)):
+    """Remove what an earlier attempt of this run wrote (screen, log, dumps, the basal force series, the restart
+    LIGGGHTS writes when it is stopped, the temporary file of an atomic write its runner was killed in); nothing
+    outside the run's folder."""
+    for path in (paths.screen, paths.log, paths.basal, *paths.root.glob(".*.tmp"), *paths.root.glob(FORCED_RESTARTS)):
         path.unlink(missing_ok=True)
     if paths.dumps.is_dir():
         shutil.rmtree(paths.dumps)

@@ -25,6 +25,13 @@ SIZE_TRUNCATION_SIGMA = 2.0
 #: INT_MAX ("Invalid run command N value", src/run.cpp of LIGGGHTS-PUBLIC 3.8). The step counter itself is
 #: 64-bit in the Debian build (a run past step 2^31 was measured to work), so only each ``run`` is limited.
 MAX_RUN_STEPS = 2**31 - 1
+#: The floor's force is averaged over every 10th step (the same averages as every step within 1%, at 1.06x the cost
+#: of a run instead of 1.47x: notes/issue11-findings.md section 3), into about this many samples per period.
+BASAL_EVERY_STEPS = 10
+BASAL_SAMPLES_PER_PERIOD = 32
+#: After a pre-compaction stage the layer rests this long in the box before release: its kinetic energy falls
+#: about 10x per 0.01 s (notes/issue11-findings.md section 4).
+PRECOMPACTION_REST_S = 0.02
 
 
 def to_si(params: dict[str, Any]) -> dict[str, Any]:
@@ -104,6 +111,13 @@ class Scene:
     shake_steps: int
     n_steps: int
     shake_start_step: int
+    precompaction_steps: int
+    precompaction_steps_per_period: int
+    precompaction_omega_rad_s: float
+    precompaction_amplitude_m: float
+    rest_steps: int
+    basal_every_steps: int
+    basal_sample_steps: int
     thermo_every_steps: int
     n_particles: int
     grain_diameters_m: list[float]
@@ -281,11 +295,39 @@ def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Note
     settle_steps = math.ceil(si["settle_s"] / dt / per_frame) * per_frame
     shake_steps = n_periods * steps_per_period
     _check_step_counts(si, {"settle_s": settle_steps, "shake_s": shake_steps}, dt, t_r)
-    n_steps = settle_steps + shake_steps
+    prepare = _preparation(si, dt, per_frame, settle_steps, shake_steps, notes)
+    shake_start = settle_steps + prepare["precompaction_steps"] + prepare["rest_steps"]
+    n_steps = shake_start + shake_steps
     return {"rayleigh_time_s": t_r, "timestep_s": dt, "steps_per_period": steps_per_period,
             "dump_every_steps": per_frame, "settle_steps": settle_steps, "shake_steps": shake_steps,
-            "n_steps": n_steps, "shake_start_step": settle_steps,
+            "n_steps": n_steps, "shake_start_step": shake_start, **prepare, "basal_every_steps": BASAL_EVERY_STEPS,
+            "basal_sample_steps": BASAL_EVERY_STEPS * max(1, round(steps_per_period / (BASAL_EVERY_STEPS *
+                                                                                      BASAL_SAMPLES_PER_PERIOD))),
             "thermo_every_steps": max(100, int(round(n_steps / 400, -2)))}
+
+
+def _preparation(si: dict[str, Any], dt: float, per_frame: int, settle_steps: int, shake_steps: int,
+                 notes: _Notes) -> dict[str, Any]:
+    """The pre-compaction stage in the box (zero steps when ``precompaction`` is off): shaking along x or z as the
+    pseudo-force m a w^2 cos(w t) on the grains, a whole number of steps per period (so it ends where it began),
+    then a rest padded so that the shaking starts on a frame."""
+    if si["precompaction"] == "off":
+        return {"precompaction_steps": 0, "precompaction_steps_per_period": 0, "precompaction_omega_rad_s": 0.0,
+                "precompaction_amplitude_m": 0.0, "rest_steps": 0}
+    per_period = max(1, round(1.0 / (si["precompaction_frequency_hz"] * dt)))
+    omega = 2.0 * math.pi / (per_period * dt)
+    amplitude = si["precompaction_gamma"] * G / omega ** 2
+    steps = si["precompaction_periods"] * per_period
+    rest = math.ceil(PRECOMPACTION_REST_S / dt)
+    rest += -(settle_steps + steps + rest) % per_frame
+    axis = {"x": "horizontal (x)", "z": "vertical (z)"}[si["precompaction"]]
+    notes.choices["precompaction"] = (
+        f"{axis} shaking in the box at {omega / (2 * math.pi):.4g} Hz ({per_period} steps a period), Gamma "
+        f"{si['precompaction_gamma']:g} (a = {amplitude * 1e3:.4g} mm), {si['precompaction_periods']} periods, then "
+        f"{rest * dt:.3g} s at rest before release: {steps + rest} steps, {(steps + rest) / shake_steps:.0%} of the "
+        f"shaking's")
+    return {"precompaction_steps": steps, "precompaction_steps_per_period": per_period,
+            "precompaction_omega_rad_s": omega, "precompaction_amplitude_m": amplitude, "rest_steps": rest}
 
 
 def _grains(si: dict[str, Any], sizes: _Sizes, layer_h: float, notes: _Notes) -> dict[str, Any]:

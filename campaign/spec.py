@@ -38,7 +38,7 @@ import tomli_w
 
 from campaign.errors import SpecError, did_you_mean
 from campaign.parameters import (BY_KEY, DEFAULT_PRESET, MAX_RUNS, PARAMETERS, PRESET_GRIDS, PRESET_NAMES,
-                                 PRESETS, Parameter)
+                                 PRESETS, Parameter, is_active)
 
 TOP_LEVEL_WORDS = ("preset", "grid", "ladder")
 #: the word of a [ladder] table that names the keys allowed beyond their production range
@@ -257,6 +257,12 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
             raise SpecError(f"{source}: grid.{key} lists {dup!r} twice{how}; each value gives a run, list it once")
         grid[key] = checked
         fixed.pop(key, None)
+    for key in grid:
+        stage = BY_KEY[key].stage
+        if stage and key != stage and stage not in grid and fixed[stage] == "off":
+            raise SpecError(f"{source}: grid.{key} varies the {stage} stage, which is off ({stage} = 'off'): every "
+                            f"value would give the same run; set {stage} = {BY_KEY[stage].choices[1]!r} (or another "
+                            f"of {', '.join(repr(c) for c in BY_KEY[stage].choices[1:])}), or drop grid.{key}")
     n_runs = math.prod(len(v) for v in grid.values()) if grid else 0
     if n_runs == 0:
         raise SpecError(f"{source}: [grid] is empty; give at least amplitude_mm, frequency_hz, section_mm2")
@@ -295,8 +301,9 @@ def load_spec(path: Path) -> Spec:
 
 
 def run_parameter_hash(params: dict[str, Any]) -> str:
-    """A stable hash of the parameters that define a run (cost-model keys excluded)."""
-    physical = {p.key: params[p.key] for p in PARAMETERS if p.in_run_id}
+    """A stable hash of the parameters that define a run (cost-model keys and the keys of a stage that is off
+    excluded: a run planned before a stage existed keeps its id)."""
+    physical = {p.key: params[p.key] for p in PARAMETERS if p.in_run_id and is_active(p, params)}
     return hashlib.sha256(json.dumps(physical, sort_keys=True).encode()).hexdigest()
 
 

@@ -42,7 +42,7 @@ from scipy.optimize import brentq
 
 from physics.errors import ConvergenceError, DomainError
 
-__all__ = ["SliderPhase", "slider_phases", "mean_sliding_velocity", "measure_beta"]
+__all__ = ["SliderPhase", "slider_phases", "mean_sliding_velocity", "measure_beta", "sliding_fraction"]
 
 TWO_PI = 2.0 * math.pi
 #: Slip durations are scanned on this many points per vibration period (then refined by Brent).
@@ -299,3 +299,46 @@ def measure_beta(gamma_over_mu: float, force_ratio_over_mu: float | None = None)
             return 0.0
     # Only Gamma/mu and (F/N)/mu matter: take mu = 1.
     return mean_sliding_velocity(gamma_over_mu, 1.0, force_ratio_over_mu) / force_ratio_over_mu
+
+
+
+def sliding_fraction(gamma_: float, mu: float, threshold: float = 0.0) -> float:
+    """Fraction of a period the slider slides faster than ``threshold`` relative to the tray, in its periodic
+    state with no pushing force (``F = 0``: both slips of a period alike, mirrored).
+
+    Parameters
+    ----------
+    gamma_ : float
+        ``Gamma = a omega^2 / g`` (dimensionless), > 0.
+    mu : float
+        Coulomb friction coefficient (dimensionless), > 0.
+    threshold : float
+        Count only the time where ``|v| > threshold`` (units of ``a omega``), as a measurement that cannot tell a
+        slow slip from a stick does; 0 counts every slip.
+
+    Returns
+    -------
+    float
+        0 when the block never moves (``Gamma <= mu``); with ``threshold = 0``, 1 in continuous sliding
+        (``Gamma/mu`` above ``sqrt(1 + pi^2/4)``) and else ``u/pi``, ``u`` the slip duration of Eq. (4) (the tests
+        check that against :func:`physics.theory.slip_duration`).
+    """
+    if not (gamma_ > 0.0 and mu > 0.0 and math.isfinite(gamma_) and math.isfinite(mu)):
+        raise DomainError(f"Gamma = {gamma_!r} and mu = {mu!r} must be positive and finite")
+    if not (threshold >= 0.0 and math.isfinite(threshold)):
+        raise DomainError(f"threshold = {threshold!r} must be a finite number >= 0 (units of a omega)")
+    q = gamma_ / mu
+    if q <= 1.0:
+        return 0.0
+    if q * q <= 1.0 + math.pi ** 2 / 4.0:
+        # stop/start: the forward slip starts from a stick where sin t = mu/Gamma, with no acceleration
+        start = math.asin(1.0 / q)
+        duration, _ = _slip(start, 1.0 / q, math.cos(start), 0.0, +1)
+    else:
+        # continuous sliding: forward slips of half a period, from v = 0 at cos t = pi mu / (2 Gamma)
+        start, duration = math.acos(math.pi / (2.0 * q)), math.pi
+    if threshold == 0.0:
+        return duration / math.pi
+    tau = np.linspace(0.0, duration, 100_001)
+    velocity = math.cos(start) * _one_minus_cos(tau) + math.sin(start) * np.sin(tau) - tau / q
+    return float(duration * np.mean(velocity > threshold) / math.pi)

@@ -44,6 +44,7 @@ from campaign.state import DAMAGED, DONE, read_state
 from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
+from postprocess.basal import BASAL_COLUMNS, basal_row
 from postprocess.frames import DamagedDump, FrameTable, measure_frames
 from postprocess.overlaps import run_overlaps
 from postprocess.points import POINT_PARAMETERS, combine_points
@@ -60,6 +61,7 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "profile_deviation", "residual_centre", "residual_edge", "section_drift", "volume_drift",
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
                "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
+RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
 
 Progress = Callable[[str], None]
 #: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.parameters.
@@ -287,7 +289,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     files = paths.dump_files()
     options = {"bin_width_d": bin_width_d, "every": every, "transient_tolerance": transient_tolerance,
                "fit_window": fit_window}
-    fingerprint = _fingerprint(paths, files, options)
+    fingerprint = _fingerprint(paths, files + [paths.basal] * paths.basal.is_file(), options)
     summary_path = results.summary
     if not force and summary_path.is_file():
         try:
@@ -311,6 +313,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     row.update(overlap_p99_d=overlaps.p99_d, overlap_max_d=overlaps.max_d)
     if overlaps.soft:
         row["reason"] = f"{row['reason']}; {overlaps.words()}"
+    row.update(basal_row(paths, si, derived, row))
     write_spreading_outputs(out, frames, result)
     profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
         columns=["t_s", "x_m", "h_m"])

@@ -112,7 +112,7 @@ def test_paper_grid_only_spec_plans_decks_that_run(tmp_path, preset):
     short_deck = layout.run(layout.run_ids()[1]).deck.read_text().splitlines()
     differing = [a for a, b in zip(full_deck, short_deck) if a != b]
     allowed = ("run ", "variable t0", "# shaking phase", "thermo ", "# campaign run ", "timestep ", "dump frames",
-               "variable ax")
+               "variable ax", "fix basal ")
     assert differing and all(line.startswith(allowed) for line in differing), differing
     run = layout.run(layout.run_ids()[1])
     done = run_deck(run)

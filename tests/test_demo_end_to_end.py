@@ -5,6 +5,8 @@ run two at a time, postprocessed with the report (friction law, figures, ParaVie
 tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 mm2 alone: mu_eff = 0.684 +/- 0.020
 (analysis version 4; 24 seed replicates of that point scatter by 0.018 around 0.680); rolling friction 0.2 lifts
 it above tray_friction = 0.6 (with 0.05 it was 0.566).
+The floor's own friction on the layer is about half of mu_eff (notes/issue11-findings.md, demo scene
+a = 0.3-0.5 mm: 0.35-0.40 against 0.63-0.78), and runs.csv says so.
 """
 from __future__ import annotations
 
@@ -72,6 +74,23 @@ def test_every_demo_run_gives_mu_eff_with_an_error_bar(demo):
         measured = float(row["w3_slope_m3_s"])
         # the continuum model at the assumed mu = 0.7 and the DEM slope agree within a factor of 2
         assert 0.5 < measured / predicted < 1.5 and math.isfinite(measured)
+
+
+def test_the_floor_friction_of_every_demo_run_is_not_its_mu_eff_and_runs_csv_says_so(demo):
+    layout, _ = demo
+    with layout.results_table.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        print({k: row[k] for k in ("run_id", "mu_eff", "mu_eff_stderr", "basal_friction", "basal_friction_stderr",
+                                   "sliding_fraction", "slider_sliding_fraction", "basal_fz_over_weight",
+                                   "basal_balance_rms", "basal_flag")})
+        mu, basal = float(row["mu_eff"]), float(row["basal_friction"])
+        # the layer slides nearly all the period on a floor whose friction is about half of mu_eff: the paper's
+        # slider analogy does not hold in this DEM
+        assert 0.3 < basal < 0.45 and basal < 0.7 * mu, row["basal_reason"]
+        assert row["basal_flag"] == "disagrees" and "slider analogy fails" in row["basal_reason"]
+        assert float(row["basal_fz_over_weight"]) == pytest.approx(1.0, abs=0.005)
+        assert float(row["basal_balance_rms"]) < 0.05 and float(row["sliding_fraction"]) > 0.9
 
 
 def test_the_demo_prints_where_its_report_is(demo):
