@@ -195,6 +195,10 @@ def parse_ladder(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
         if key in grid:
             raise SpecError(f"{source}: {key} is both a grid axis and a ladder key; a rung changes a key the grid "
                             f"keeps fixed: keep it in one of them")
+        stage = BY_KEY[key].stage
+        if stage and key != stage and stage not in grid and fixed[stage] == "off":
+            raise SpecError(f"{source}: ladder.{key} varies the {stage} stage, which is off ({stage} = 'off'): every "
+                            f"rung would be the base run; set {stage} = 'x' or 'z', or drop ladder.{key}")
         if not isinstance(values, list):
             values = [values]
         if not values:

@@ -66,6 +66,10 @@ def test_the_stage_enters_the_run_id_and_the_deck_and_its_cost():
 def test_a_grid_over_a_stage_that_is_off_is_refused_and_off_runs_are_planned_once():
     with pytest.raises(SpecError, match=r"grid.precompaction_periods varies the precompaction stage, which is off"):
         plan(grid={**GRID, "precompaction_periods": [10, 20]})
+    with pytest.raises(SpecError, match=r"ladder.precompaction_gamma varies the precompaction stage, which is off"):
+        parse_spec({"preset": "smoke", "grid": GRID, "ladder": {"precompaction_gamma": [3.0]}})
+    rungs = plan(ladder={"precompaction": ["x"]}, precompaction_periods=10)
+    assert [r.run_id for r in rungs][0] == plan()[0].run_id and "precompaction-x" in rungs[1].run_id
     runs = plan(grid={**GRID, "precompaction": ["off", "x"], "precompaction_periods": [10, 20]})
     assert [r.run_id.split("_r0_")[1][:-9] for r in runs] == ["", "precompaction-x_precompaction_periods10",
                                                               "precompaction-x_precompaction_periods20"]
