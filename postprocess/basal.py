@@ -4,8 +4,9 @@ The paper infers mu from the spreading (Eq. (8)) because the friction at the bas
 measured in the experiment. The DEM records it: every deck writes ``basal.txt`` (:data:`campaign.layout.BASAL`,
 docs/run-json.md), about 32 samples per period, each the average over every 10th step of its interval of the
 floor's summed force on the grains ``F_x, F_z``, the layer's mean velocity along x relative to the tray ``V``
-and the layer's mass ``M``. Per run, over the fitted window of the spreading law (the first period if there is
-none), :func:`analyse_basal` gives:
+and the layer's mass ``M``. Per run, over the fitted window of the spreading law, widened back to hold at least
+:data:`MIN_WINDOW_PERIODS` periods but never reaching into the first :data:`RELEASE_PERIODS` after the release
+(:func:`basal_window_start_s`), :func:`analyse_basal` gives:
 
 - ``basal_friction``: the work-weighted ratio ``-sum(F_x V) / sum(F_z |V|)``. For a Coulomb base it is exactly
   the friction coefficient (friction's power over the normal force times the sliding speed). Its error
@@ -49,6 +50,9 @@ G = 9.81  # m/s^2, as in the decks
 #: The layer slides when its velocity relative to the tray exceeds this fraction of a omega (the fractions
 #: change little between 0.02 and 0.1: notes/issue11-findings.md section 3).
 SLIDING_THRESHOLD = 0.05
+#: The basal window holds at least this many periods, and leaves out this many after the release (its slump).
+MIN_WINDOW_PERIODS = 4
+RELEASE_PERIODS = 2
 #: Seed-to-seed scatter of mu_eff at one driving point of the demo scene (0.02-0.03: issue11-findings.md).
 MU_SEED_SCATTER = 0.03
 #: The series checks: |mean F_z/(M g) - 1| and the momentum balance's rms residual over rms F_x above these
@@ -242,6 +246,15 @@ def compare_with_mu_eff(result: BasalResult, mu_eff: float, mu_eff_stderr: float
                                   f"agrees with mu_eff = {mu_eff:.3f} +/- {spread:.3f}; {slider_text}"}
 
 
+def basal_window_start_s(fit_start_s: float, last_sample_s: float, period_s: float) -> float:
+    """Where the basal window begins (s since shaking began): the spreading fit's start (``fit_start_s``, NaN
+    for none), earlier if that leaves fewer than :data:`MIN_WINDOW_PERIODS` periods before ``last_sample_s``,
+    never before :data:`RELEASE_PERIODS` periods."""
+    start = fit_start_s if math.isfinite(fit_start_s) else RELEASE_PERIODS * period_s
+    start = min(start, last_sample_s - MIN_WINDOW_PERIODS * period_s)
+    return max(start, RELEASE_PERIODS * period_s)
+
+
 def _number(value: Any) -> float:
     """A finite or NaN float of a runs.csv cell (None and non-numbers are NaN)."""
     return float(value) if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else math.nan
@@ -265,14 +278,13 @@ def basal_row(paths: RunPaths, si: dict[str, Any], derived: dict[str, Any], row:
     a, f, dt = float(si["amplitude_m"]), float(si["frequency_hz"]), float(derived["timestep_s"])
     mass = float(np.median(series.mass_kg)) if series.mass_kg.size else math.nan
     t = sample_times_s(series.step, start, every, sample, dt)
-    window = _number(row.get("transient_end_s"))
-    window = window if math.isfinite(window) else 1.0 / f
+    window = basal_window_start_s(_number(row.get("transient_end_s")), float(t.max()) if t.size else 0.0, 1.0 / f)
     cosine = sampled_cos(series.step, start, every, sample, 2.0 * math.pi * f * dt)
     result = analyse_basal(t, series.fx_n, series.fz_n, series.layer_vx_m_s, mass, a, f, window, cosine)
     out = empty | {"basal_friction": result.friction, "basal_friction_stderr": result.friction_stderr,
                    "basal_ratio_sliding": result.ratio_sliding, "sliding_fraction": result.sliding_fraction,
                    "basal_fz_over_weight": result.fz_over_weight, "basal_balance_rms": result.balance_rms}
-    if result.n_periods < 2:
+    if result.n_periods < 2:  # a run shorter than 4 periods
         return out | {"basal_flag": "too_short",
                       "basal_reason": f"{result.n_periods} whole period(s) of force samples from t = {window:.3g} s: "
                                       f"too few to measure the basal friction; shake longer"}

@@ -11,8 +11,8 @@ from campaign.errors import ReadError
 from campaign.layout import RunPaths
 from physics.slider import sliding_fraction
 from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, slip_duration
-from postprocess.basal import (BASAL_COLUMNS, SERIES_COLUMNS, SLIDING_THRESHOLD, analyse_basal, basal_row, read_basal_series,
-                               sample_times_s, sampled_cos)
+from postprocess.basal import (BASAL_COLUMNS, SERIES_COLUMNS, SLIDING_THRESHOLD, analyse_basal, basal_row,
+                               basal_window_start_s, read_basal_series, sample_times_s, sampled_cos)
 
 G = 9.81
 A, F = 0.39e-3, 28.0
@@ -137,13 +137,20 @@ def test_basal_row_says_plainly_when_the_floor_friction_is_not_mu_eff(tmp_path):
     assert none["basal_flag"] == "no_mu_eff" and math.isfinite(none["basal_friction"])
 
 
+def test_the_basal_window_is_the_fit_s_widened_to_four_periods_but_not_into_the_release():
+    assert basal_window_start_s(5.0, 17.0, 1.0) == 5.0, "the spreading fit's window"
+    assert basal_window_start_s(15.5, 17.0, 1.0) == 13.0, "a late fit start is widened back to 4 periods"
+    assert basal_window_start_s(math.nan, 17.0, 1.0) == 2.0 and basal_window_start_s(0.5, 17.0, 1.0) == 2.0
+    assert basal_window_start_s(1.0, 3.0, 1.0) == 2.0, "a short run: never the release's first two periods"
+
+
 def test_basal_row_flags_a_missing_short_or_unbalanced_series(tmp_path):
     paths, si, derived = run_folder(tmp_path)
     row = basal_row(paths, si, derived, {"mu_eff": 0.69})
     assert row["basal_flag"] == "no_series" and "planned before the floor's force was recorded" in row["basal_reason"]
     write_series(paths.basal, coulomb_block(0.35, periods=2))
     assert basal_row(paths, si, derived, {"mu_eff": 0.69, "transient_end_s": 1 / F})["basal_flag"] == "too_short"
-    write_series(paths.basal, coulomb_block(0.35, periods=4, push_n=0.1 * MASS * G))
+    write_series(paths.basal, coulomb_block(0.35, periods=6, push_n=0.1 * MASS * G))
     pushed = basal_row(paths, si, derived, {"mu_eff": 0.69, "transient_end_s": 1 / F})
     assert pushed["basal_flag"] == "unbalanced" and "an end wall?" in pushed["basal_reason"]
     paths.basal.write_text("garbage\n")
