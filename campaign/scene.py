@@ -345,7 +345,7 @@ def _grains(si: dict[str, Any], sizes: _Sizes, layer_h: float, notes: _Notes) ->
     if si["settle_s"] < 3.0 * t_fall:
         notes.warnings.append(f"settle_s = {si['settle_s']:g} s is short: grains fall from up to "
                               f"{insert_h * 1e3:.3g} mm (free fall {t_fall:.3f} s); settle for at least "
-                              f"{3 * t_fall:.2f} s")
+                              f"{math.ceil(3 * t_fall * 100 - 1e-9) / 100:.2f} s")  # rounded up: never the value refused
     notes.choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
                                   f"(volume fraction {INSERT_PACKING:g}) into the box up to {insert_h * 1e3:.3g} mm")
     return {"insert_mass_kg": insert_mass, "n_particles": n_particles, "insert_height_m": insert_h}

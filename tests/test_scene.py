@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -109,3 +110,18 @@ def test_shaking_shorter_than_the_continuum_transient_warns():
     short = build_scene(run_params(shake_s=0.5 * needed))
     assert any("shorter than the" in w and "campaign predict" in w for w in short.warnings)
     assert not any("shorter than the" in w for w in build_scene(run_params(shake_s=1.1 * needed)).warnings)
+
+
+def test_the_settling_advice_is_never_the_value_it_warns_about():
+    # over many layer heights 3 t_fall rounds down to 0.01 s for some: the advice must still ask for 3 t_fall
+    rounded_down = 0
+    for section_mm2 in range(20, 200, 3):
+        scene = build_scene(run_params(section_mm2=section_mm2))
+        t_fall = math.sqrt(2.0 * scene.derived_record()["insert_height_m"] / 9.81)
+        settle = math.floor(3 * t_fall * 100) / 100  # just below three free-fall times
+        warning = next(w for w in build_scene(run_params(section_mm2=section_mm2, settle_s=settle)).warnings
+                       if w.startswith("settle_s"))
+        advised = float(re.search(r"settle for at least (\S+) s$", warning).group(1))
+        assert advised >= 3 * t_fall and advised > settle, warning
+        rounded_down += round(3 * t_fall, 2) < 3 * t_fall
+    assert rounded_down >= 5  # the case that printed "settle_s = 0.12 s is short ... at least 0.12 s"
