@@ -128,17 +128,23 @@ def _numeric_if_possible(column: pd.Series) -> pd.Series:
         return column
 
 
-def core_hours(layout: CampaignLayout) -> tuple[float, float, int]:
-    """Core-hours and wall-hours spent by the campaign's runs (state.json), and how many runs count."""
-    core = wall = 0.0
+def core_hours(layout: CampaignLayout) -> tuple[float, float, float, int]:
+    """Core-hours, CPU-hours and wall-hours spent by the campaign's runs (state.json), and how many runs count.
+
+    Core-hours are wall time x MPI ranks (``core_s``: what a cluster bills for the cores it gives a run);
+    CPU-hours are the user + system time LIGGGHTS and its ranks used (``cpu_s``), which a loaded machine does
+    not inflate. A run recorded before ``cpu_s`` existed adds to the core-hours only.
+    """
+    core = cpu = wall = 0.0
     counted = 0
     for run_id in layout.run_ids():
         state = read_state(layout.run(run_id))
         if state.core_s is not None:
             core += float(state.core_s)
+            cpu += float(state.cpu_s or 0.0)
             wall += float(state.wall_s or 0.0)
             counted += 1
-    return core / 3600.0, wall / 3600.0, counted
+    return core / 3600.0, cpu / 3600.0, wall / 3600.0, counted
 
 
 def provenance(layout: CampaignLayout) -> dict[str, str]:
@@ -349,11 +355,11 @@ window.addEventListener("load", function () {
 
 def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str, Any], findings, points: pd.DataFrame,
                 points_source: str, figures: dict[str, list[str]], artifacts: list[RunArtifacts],
-                hours: tuple[float, float, int], prov: dict[str, str], spec: str) -> str:
+                hours: tuple[float, float, float, int], prov: dict[str, str], spec: str) -> str:
     """The page (see the module docstring)."""
     n_ok = int(table["flag"].isin(USABLE_FLAGS).sum())
     flags = ", ".join(f"{k}: {v}" for k, v in table["flag"].value_counts().items())
-    core, wall, counted = hours
+    core, cpu, wall, counted = hours
     summary = (f"<p>Campaign <code>{_e(layout.root.resolve())}</code>: {len(layout.run_ids())} runs planned, "
                f"{len(table)} processed, {n_ok} with a mu_eff ({_e(flags)}). Friction law: level <b>{_e(document['level'])}"
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
@@ -361,8 +367,9 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                 ("DEM against the paper", _comparison_section(findings)), ("Runs", _runs_section(table)),
                 ("Points (replicates combined)", _points_section(points, points_source)),
                 ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
-                ("Core-hours", f"<p>{core:.4g} core-hours ({wall:.3g} wall-hours) over {counted} runs, from their "
-                               f"state.json.</p>"),
+                ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "
+                               f"CPU-hours used (user + system), {wall:.3g} wall-hours, over {counted} runs, from "
+                               f"their state.json.</p>"),
                 ("Provenance", _table(["what", "value"], [[_e(k), _e(v)] for k, v in prov.items()])
                  + f"<details><summary>spec.toml</summary><pre>{_e(spec)}</pre></details>")]
     body = "".join(f"<section id=\"{_e(title.split()[0].lower())}\"><h2>{_e(title)}</h2>{content}</section>"

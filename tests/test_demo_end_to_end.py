@@ -25,6 +25,7 @@ from browser import dump_dom, images, screenshot
 from campaign.cli import main as campaign
 from campaign.layout import CampaignLayout
 from campaign.parameters import PRESET_GRIDS
+from campaign.state import read_state
 from postprocess.campaignfigures import FIGURES
 from postprocess.cli import main as postprocess
 from postprocess.paraview import read_pvd
@@ -176,3 +177,15 @@ def test_postprocess_no_3d_skips_the_snapshots_and_says_so(demo, tmp_path, capsy
     page = (copy / "results" / "report.html").read_text()
     assert "3D snapshots skipped (--no-3d)" in page and "/snapshots/" not in page
     assert not list(Path(copy, "results").glob("*/snapshots/*.png"))
+
+
+def test_the_demo_report_counts_core_hours_and_cpu_hours_from_the_runs_states(demo):
+    layout, _ = demo
+    states = [read_state(layout.run(r)) for r in layout.run_ids()]
+    assert all(s.core_s and s.cpu_s for s in states)
+    core, cpu = sum(s.core_s for s in states) / 3600, sum(s.cpu_s for s in states) / 3600
+    assert 0 < cpu <= core * 1.05  # LIGGGHTS on one rank uses at most its wall time (start-up aside)
+    text = layout.report.read_text()
+    assert (f"{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} CPU-hours used "
+            f"(user + system)") in text
+    assert f"over {len(states)} runs" in text
