@@ -102,3 +102,32 @@ def test_the_section_is_that_of_the_compacted_layer(replicates: CampaignLayout) 
         assert abs(float(row["volume_drift"])) < 1e-9  # no grain lost
         assert float(row["section_m2"]) == pytest.approx(float(row["section_start_m2"]) * float(
             row["packing_fraction_start"]) / float(row["packing_fraction"]), rel=0.01)
+
+
+LOW_ROLLING = 0.05  # against the default 0.2
+
+
+@pytest.fixture(scope="session")
+def low_rolling(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
+    """The same scene and seeds 0-2 with rolling_friction = 0.05 (3 runs, about 30 s on 2 cores)."""
+    folder = tmp_path_factory.mktemp("low-rolling")
+    spec = write_spec(folder, {**GRID, "seed": [0, 1, 2]}, **SCENE, rolling_friction=LOW_ROLLING)
+    out = folder / "camp"
+    assert campaign(["plan", str(spec), "--out", str(out)]) == 0
+    assert campaign(["run", str(out), "--jobs", "2"]) == 0
+    assert postprocess([str(out), "--no-3d"]) == 0
+    return CampaignLayout(out)
+
+
+def test_rolling_friction_moves_mu_eff_far_beyond_the_seed_scatter(replicates: CampaignLayout,
+                                                                   low_rolling: CampaignLayout) -> None:
+    """The README's numbers: mu_eff 0.64 (8 seeds, sd 0.011) at the default 0.2, 0.47 (3 seeds) at 0.05."""
+    default = np.array([float(r["mu_eff"]) for r in _rows(replicates.results_table)])
+    low_rows = _rows(low_rolling.results_table)
+    assert all(row["flag"] in USABLE_FLAGS for row in low_rows), [(r["seed"], r["flag"]) for r in low_rows]
+    low = np.array([float(r["mu_eff"]) for r in low_rows])
+    assert low.max() < default.min()  # every seed, not only the means
+    shift = float(default.mean() - low.mean())
+    assert 0.12 < shift < 0.25, (default.tolist(), low.tolist())  # measured 0.17
+    assert shift > 8 * float(np.std(default, ddof=1)), "far beyond the seeds' scatter"
+    assert 0.60 < float(default.mean()) < 0.68 and 0.42 < float(low.mean()) < 0.52
