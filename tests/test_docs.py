@@ -1,0 +1,280 @@
+"""What docs/*.md say of the code, checked against the code: the column, flag and key lists, the module map, the
+hooks and options they name, the constants and the probabilities they quote. No LIGGGHTS (planning only).
+
+Each test fails when the doc and the code part: fix the doc (or the code) it names.
+"""
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+TICKED = re.compile(r"`([^`]+)`")
+
+
+def section(name: str, heading: str) -> str:
+    """The text of ``docs/name`` under the heading that starts with ``heading``, to the next heading of its level."""
+    text = (DOCS / name).read_text()
+    level = heading.split(" ")[0]
+    start = text.index(heading + "\n") if heading + "\n" in text else text.index(heading)
+    rest = text[start + len(heading):]
+    end = re.search(rf"^{level} ", rest, re.M)
+    return rest[:end.start()] if end else rest
+
+
+def first_cells(text: str) -> list[str]:
+    """The first cell of every row of the markdown tables in ``text`` (header and rule lines left out)."""
+    cells = []
+    for line in text.splitlines():
+        if line.startswith("|") and not re.match(r"^\|[-| ]+\|$", line):
+            cells.append(line.split("|")[1].strip())
+    return cells[1:] if cells else cells
+
+
+def ticked_in_first_cells(text: str) -> set[str]:
+    return {name for cell in first_cells(text) for name in TICKED.findall(cell)}
+
+
+# --- docs/results.md ----------------------------------------------------------------------------------------------
+
+def test_results_md_lists_every_runs_csv_column_and_no_other():
+    from postprocess.pipeline import RUN_COLUMNS
+    listed = ticked_in_first_cells(section("results.md", "## runs.csv"))
+    assert listed == set(RUN_COLUMNS), (f"missing from docs/results.md: {sorted(set(RUN_COLUMNS) - listed)}; "
+                                        f"not a column: {sorted(listed - set(RUN_COLUMNS))}")
+
+
+def test_results_md_lists_every_points_csv_column():
+    from postprocess.points import POINT_COLUMNS, SUMMARY_COLUMNS
+    listed = ticked_in_first_cells(section("results.md", "## points.csv"))
+    columns = POINT_COLUMNS + SUMMARY_COLUMNS
+    assert all(any(fnmatch.fnmatchcase(c, pattern) for pattern in listed) for c in columns), columns
+    assert all(any(fnmatch.fnmatchcase(c, pattern) for c in columns) for pattern in listed), listed
+
+
+def test_results_md_lists_every_flag_in_order_of_precedence():
+    from postprocess.spreading import FLAGS
+    flags = [TICKED.findall(cell)[0] for cell in first_cells(section("results.md", "## Flags"))]
+    assert set(flags) == set(FLAGS) and len(flags) == len(FLAGS)
+    assert flags[-2:] == ["thin_layer", "ok"]
+
+
+def test_results_md_names_the_analysis_version():
+    from postprocess.pipeline import ANALYSIS_VERSION
+    said = re.search(r"`ANALYSIS_VERSION` \(postprocess/pipeline.py\) is (\d+)", (DOCS / "results.md").read_text())
+    assert said and int(said.group(1)) == ANALYSIS_VERSION
+
+
+def test_results_md_probabilities_of_the_replicate_test_are_the_chi2s():
+    """docs/results.md, 'Why these numbers': (n - 1) r^2 / r_true^2 is chi^2 with n - 1 degrees of freedom."""
+    text = " ".join(section("results.md", "## The replicate test").split())
+
+    def fails_above(r_max, n, r_true=1.0):  # P(r > r_max)
+        return stats.chi2.sf((n - 1) * (r_max / r_true) ** 2, n - 1)
+
+    def fails_below(r_min, n, r_true=1.0):  # P(r < r_min)
+        return stats.chi2.cdf((n - 1) * (r_min / r_true) ** 2, n - 1)
+
+    assert "uncertain by about 27% (for n = 6, 32%)" in text
+    assert 1 / math.sqrt(2 * 7) == pytest.approx(0.27, abs=0.005) and 1 / math.sqrt(2 * 5) == pytest.approx(0.32, abs=0.005)
+    assert "Honest bars would fail `r <= 1.5` with probability 2.8%" in text
+    assert fails_above(1.5, 8) == pytest.approx(0.028, abs=0.0005)
+    assert "the bars as measured on this scene (r = 0.85: 0.82 on 12 replicates, 0.87 on the first 8) with 0.3%" in text
+    assert fails_above(1.5, 8, r_true=0.85) == pytest.approx(0.003, abs=0.0005)
+    assert "`r > 0.3` (bars at most about 3 times too large) fails for them with 0.3%" in text
+    assert fails_below(0.3, 8, r_true=0.85) == pytest.approx(0.003, abs=0.0005)
+    assert "Bars 3 times too small (r = 2.5) pass with 7%" in text
+    assert 1 - fails_above(1.5, 8, r_true=2.5) == pytest.approx(0.07, abs=0.005)
+    assert "(n = 12: 1.0% and 3%)" in text
+    assert fails_above(1.5, 12) == pytest.approx(0.010, abs=0.0005)
+    assert 1 - fails_above(1.5, 12, r_true=2.5) == pytest.approx(0.03, abs=0.002)
+
+
+def test_results_md_describes_the_replicate_test_it_names():
+    import test_replicates
+    text = " ".join(section("results.md", "## The replicate test").split())
+    scene, grid = test_replicates.SCENE, test_replicates.GRID
+    assert f"{test_replicates.REPLICATES} seed replicates" in text
+    assert (f"smoke box 8 mm, S = {grid['section_mm2'][0]:g} mm², 744 grains, a = {grid['amplitude_mm'][0]:g} mm, "
+            f"f = {grid['frequency_hz'][0]:g} Hz, {scene['shake_s']:g} s of shaking at "
+            f"{scene['frames_per_period']} frames per period") in text
+    source = (ROOT / "tests" / "test_replicates.py").read_text()
+    assert "0.3 < sd / rms <= 1.5" in source and "<= 0.05" in source
+
+
+# --- docs/run-json.md ---------------------------------------------------------------------------------------------
+
+def planned_records():
+    """run.json records of smoke runs in both frames, with the pre-compaction stage on (every key present)."""
+    from campaign.plan import build_runs
+    from campaign.spec import parse_spec
+    spec = parse_spec({"preset": "smoke", "precompaction": "x",
+                       "grid": {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [10],
+                                "frame": ["tray", "lab"]}})
+    return [r.record for r in build_runs(spec, spec_sha="0" * 64, ligg_version="LIGGGHTS-PUBLIC 3.8.0")]
+
+
+def bullet(text: str, key: str) -> str:
+    """The text of the bullet ``- `key`: ...`` up to the next bullet or paragraph."""
+    match = re.search(rf"^- `{key}`.*?(?=^- `|^\S|\Z)", text, re.M | re.S)
+    assert match, key
+    return match.group(0)
+
+
+@pytest.mark.parametrize("block", ["si", "derived", "provenance", "choices"])
+def test_run_json_md_lists_every_key_of_a_planned_run(block):
+    text = (DOCS / "run-json.md").read_text()
+    listed = set(TICKED.findall(bullet(text, block)))
+    for record in planned_records():
+        keys = set(record[block])
+        if block == "choices":  # the bullet names the one key it explains; the others are sentences
+            assert "expected_mu" in keys and "choices.expected_mu" in listed
+            continue
+        assert keys <= listed, f"docs/run-json.md `{block}` does not list {sorted(keys - listed)}"
+
+
+def test_run_json_md_lists_every_top_level_key():
+    text = (DOCS / "run-json.md").read_text()
+    listed = {m.group(1) for m in re.finditer(r"^- `([a-z_]+)`", text, re.M)}
+    for record in planned_records():
+        assert set(record) <= listed, sorted(set(record) - listed)
+
+
+def test_run_json_md_thermo_basal_and_dump_columns_are_the_decks():
+    from postprocess.basal import SERIES_COLUMNS
+    text = (DOCS / "run-json.md").read_text()
+    deck = (ROOT / "tests" / "golden" / "decks" / "tray.liggghts").read_text()
+    assert "Thermo lines are `Step Atoms KinEng`" in text and re.search(r"^thermo_style custom step atoms ke\b", deck,
+                                                                        re.M)
+    assert f"`{' '.join(SERIES_COLUMNS)}`" in text
+    dump = re.search(r"^dump\s+\S+\s+all\s+custom\s+\S+\s+dumps/dump\.\*\.txt\s+(.+)$", deck, re.M)
+    assert dump, "the tray deck dumps text to dumps/dump.<step>.txt"
+    assert f"`{dump.group(1).strip()}`" in text
+
+
+def test_run_json_md_lists_every_failure_cause():
+    from campaign import state
+    text = section("run-json.md", "## Run states")
+    code = "".join(p.read_text() for p in (ROOT / "campaign").glob("*.py"))
+    causes = set(re.findall(r'Verdict\(FAILED, "([a-z_]+)"', code)) | set(re.findall(r'return 0, "([a-z_]+)"', code))
+    causes |= {"error", state.MISSING_DECK, state.MISSING_PROGRAM, state.EDITED_DECK}
+    listed = set(TICKED.findall(text))
+    assert len(causes) > 8 and causes <= listed, f"docs/run-json.md does not list the causes {sorted(causes - listed)}"
+
+
+# --- docs/architecture.md -----------------------------------------------------------------------------------------
+
+def module_table() -> dict[str, str]:
+    """package -> the text of its rows in 'What lives where' (the second and third cells)."""
+    rows: dict[str, str] = {}
+    package = ""
+    for line in section("architecture.md", "## What lives where").splitlines():
+        if not line.startswith("| ") or line.startswith("| package"):
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        package = cells[0].strip("`/") or package
+        rows[package] = rows.get(package, "") + " " + cells[1] + " " + cells[2]
+    return rows
+
+
+@pytest.mark.parametrize("package", ["physics", "campaign", "postprocess", "studies"])
+def test_architecture_md_places_every_module_and_names_no_missing_one(package):
+    table = module_table()[package]
+    files = {p.relative_to(ROOT / package).as_posix() for p in (ROOT / package).rglob("*.py")
+             if p.name != "__init__.py" and "templates" not in p.parts}
+    if "cli.py" in files:  # the command lines are the top layer, in the table of layers
+        assert f"`{package}/cli.py`" in section("architecture.md", "## The layers")
+        files.remove("cli.py")
+    named = set(re.findall(r"`([\w/]+\.py)`", table))
+    for path in files:
+        stem = path.removesuffix(".py")
+        assert (path in named or f"`{Path(path).name}`" in table or f"`{Path(stem).name}`" in table), (
+            f"{package}/{path} is not in docs/architecture.md's table")
+    for path in named:
+        assert (ROOT / package / path).is_file(), f"docs/architecture.md names {package}/{path}, which does not exist"
+
+
+def test_architecture_md_errors_are_as_it_says():
+    from campaign import errors as campaign_errors
+    from physics.errors import ConvergenceError, DomainError, StepLimitError
+    assert issubclass(DomainError, ValueError)
+    assert issubclass(StepLimitError, ArithmeticError) and issubclass(ConvergenceError, ArithmeticError)
+    for name in ("SpecError", "RunError", "LayoutError", "ReadError"):
+        assert issubclass(getattr(campaign_errors, name), Exception), name
+
+
+def test_architecture_md_scheduler_hooks_and_reader_protocol_exist():
+    from campaign.backends.base import Scheduler
+    from campaign.backends import register_backend
+    from postprocess.readers import register_format
+    from postprocess.readers.base import DumpReader
+    text = section("architecture.md", "## Where does it go?")
+    scheduler = text[text.index("**A new scheduler**"):text.index("**A new dump format**")]
+    hooks = {"directives", "submit_command", "parse_job_id", "limits", "check", "views", "live_jobs", "queued_jobs",
+             "cancel_command", "arrays", "name", "template", "programs"}
+    assert hooks <= set(TICKED.findall(scheduler)) | {"name", "template", "programs", "arrays"}
+    for hook in hooks:
+        assert hasattr(Scheduler, hook) or hook in Scheduler.__annotations__, hook
+    for member in ("FORMAT", "first_timestep", "iter_file", "index_frames", "read_frame"):
+        assert f"`{member}`" in text and (hasattr(DumpReader, member) or member in DumpReader.__annotations__)
+    assert "magic" in register_format.__code__.co_varnames and callable(register_backend)
+
+
+# --- docs/cluster.md ----------------------------------------------------------------------------------------------
+
+def test_cluster_md_profile_example_is_a_valid_profile_of_every_key():
+    from campaign.cluster import ClusterProfile, parse_profile
+    example = re.search(r"```toml\n(.*?)```", (DOCS / "cluster.md").read_text(), re.S).group(1)
+    doc = tomllib.loads(example)
+    profile = parse_profile(doc, "docs/cluster.md")
+    fields = set(ClusterProfile.__dataclass_fields__) - {"source"}
+    assert set(doc) == fields, f"the example shows {sorted(set(doc))}; a profile has {sorted(fields)}"
+    assert profile.throttle == 50 and profile.modules == ["openmpi/4.1", "liggghts/3.8"]
+
+
+def subcommand(name: str) -> argparse.ArgumentParser:
+    from campaign.cli import _parser
+    parser = _parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices[name]
+
+
+def test_cluster_md_submit_options_table_is_the_command_line():
+    table = section("cluster.md", "## 3. Look before you submit")
+    listed = {re.match(r"--[\w-]+", t).group(0) for t in ticked_in_first_cells(table) if t.startswith("--")}
+    options = {s for a in subcommand("submit")._actions for s in a.option_strings if s.startswith("--")} - {"--help"}
+    assert listed == options, (sorted(options - listed), sorted(listed - options))
+
+
+def test_cluster_md_waits_and_polls_as_it_says():
+    from campaign.backends.base import ROOM_POLL_S
+    text = " ".join((DOCS / "cluster.md").read_text().split())
+    wait = next(a for a in subcommand("cancel")._actions if "--wait" in a.option_strings)
+    assert f"waits up to {wait.default:g} s (`--wait S`)" in text
+    assert f"looks again every {ROOM_POLL_S:g} s" in text
+
+
+# --- docs/reliability.md ------------------------------------------------------------------------------------------
+
+def test_reliability_md_limits_are_the_planners_and_the_readers():
+    from campaign import estimate
+    from postprocess import measured
+    text = (DOCS / "reliability.md").read_text()
+    for name, value in (("MAX_X_SPAN_M", 5), ("MIN_HEIGHT_D", 0.5), ("MAX_HEIGHT_D", 3000), ("MAX_SECTION_M2", 0.01)):
+        assert f"`{name} = {value:g}`" in text and getattr(measured, name) == value, name
+    assert f"| files | {estimate.MAX_FILES:,} |" in text
+    assert f"| bytes | {estimate.MAX_BYTES / 1e9:g} GB," in text
+    assert f"| core-hours | {estimate.MAX_CORE_HOURS:,.0f} |" in text
+    assert (f"{estimate.DUMP_BYTES_PER_GRAIN} bytes a grain a frame plus a {estimate.DUMP_HEADER_BYTES}-byte header"
+            in " ".join(text.split()))
+    assert f"dump frames plus {estimate.RUN_FOLDER_FILES} files a run" in text
+    assert f"and {estimate.RUN_FOLDER_BYTES // 1000} kB a run" in text
+    assert f"(~{estimate.PLAN_BYTES_PER_RUN} bytes)" in text and f"more than {estimate.MEMORY_SHARE:.0%}" in text
