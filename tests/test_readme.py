@@ -29,3 +29,34 @@ def test_readme_spec_reference_is_current():
 def test_readme_names_the_two_commands():
     text = README.read_text()
     assert "make demo" in text and "make test" in text
+
+
+def test_readme_names_the_debian_packages_the_makefile_installs():
+    said = re.search(r"Debian packages \((.*?)\) are installed only when", README.read_text(), re.S).group(1)
+    makefile = (README.parent / "Makefile").read_text()
+    pairs = re.search(r"^DEBS := (.*?)\nDOCS := (.*?)\n", makefile, re.M | re.S)
+    installed = {pair.split(":")[-1] for pair in " ".join(pairs.groups()).replace("\\", " ").split()}
+    assert set(re.findall(r"`([\w.-]+)`", said)) == installed
+
+
+def test_readme_python_version_and_ci_entry_point():
+    import tomllib
+    project = tomllib.loads((README.parent / "pyproject.toml").read_text())["project"]
+    assert "Python ≥ 3.11" in README.read_text() and project["requires-python"] == ">=3.11"
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert re.search(r"^exec make test\b", ci, re.M), "the README: `.ci/run` calls `make test`"
+
+
+def test_readme_minimal_spec_plans_and_its_run_id_is_the_example():
+    """'A spec needs only a [grid]': the README's spec plans with every other key at its default, and its
+    a = 0.39 mm run has the id the README shows (a new default changes the hash: write the new id there)."""
+    import tomllib
+
+    from campaign.plan import build_runs
+    from campaign.spec import parse_spec
+    text = README.read_text()
+    block = re.search(r"A spec needs only a `\[grid\]`.*?```toml\n(.*?)```", text, re.S).group(1)
+    spec = parse_spec(tomllib.loads(block))
+    ids = [r.run_id for r in build_runs(spec, spec_sha="0" * 64, ligg_version="LIGGGHTS-PUBLIC 3.8.0")]
+    example = re.search(r"`run_id`s read like `([^`]+)` \(the spec above\)", text).group(1)
+    assert example in ids, f"the README's example run id is {example}; the spec above plans {ids}"
