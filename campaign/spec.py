@@ -332,7 +332,7 @@ def example_spec_text(preset: str) -> str:
         lines.append(f"# {p.key} = {_toml_value(shown)}")
     lines += ["", "[grid]"]
     for key, axis in PRESET_GRIDS[preset].items():
-        lines.append(f"# {BY_KEY[key].doc} [{BY_KEY[key].unit}]")
+        lines.append(f"# {BY_KEY[key].doc} [{BY_KEY[key].unit}]; allowed {BY_KEY[key].range_text()}")
         lines.append(f"{key} = {_toml_value(axis)}")
     lines.append("# seed = [0, 1, 2]   # replicates")
     return "\n".join(lines) + "\n"

@@ -60,3 +60,24 @@ def test_readme_minimal_spec_plans_and_its_run_id_is_the_example():
     ids = [r.run_id for r in build_runs(spec, spec_sha="0" * 64, ligg_version="LIGGGHTS-PUBLIC 3.8.0")]
     example = re.search(r"`run_id`s read like `([^`]+)` \(the spec above\)", text).group(1)
     assert example in ids, f"the README's example run id is {example}; the spec above plans {ids}"
+
+
+def test_readme_init_writes_every_key_with_its_unit_and_range(tmp_path):
+    """'campaign init --preset demo --out my.toml: a commented example spec: every key, its unit and range'."""
+    import tomllib
+
+    from campaign.cli import main
+    from campaign.spec import PRESET_NAMES
+    assert "campaign init --preset demo --out my.toml     # a commented example spec: every key, its unit and range" \
+        in README.read_text()
+    for preset in PRESET_NAMES:
+        path = tmp_path / f"{preset}.toml"
+        assert main(["init", "--preset", preset, "--out", str(path)]) == 0
+        text = path.read_text()
+        for p in PARAMETERS:
+            comment = next((line for line in text.splitlines() if line.startswith("# ") and
+                            (f"allowed {p.range_text()}" in line)), None)
+            assert comment, f"{preset}: no range for {p.key}"
+            assert not p.unit or f"[{p.unit}]" in comment, f"{preset}: no unit for {p.key}"
+            assert re.search(rf"^(# )?{p.key} = ", text, re.M), f"{preset}: {p.key} is not in the example"
+        assert tomllib.loads(text)["preset"] == preset
