@@ -278,3 +278,8 @@ def test_reliability_md_limits_are_the_planners_and_the_readers():
     assert f"dump frames plus {estimate.RUN_FOLDER_FILES} files a run" in text
     assert f"and {estimate.RUN_FOLDER_BYTES // 1000} kB a run" in text
     assert f"(~{estimate.PLAN_BYTES_PER_RUN} bytes)" in text and f"more than {estimate.MEMORY_SHARE:.0%}" in text
+
+
+def test_reliability_md_lock_poll_is_the_claims():
+    from campaign.claims import LOCK_POLL_S
+    assert f"every {LOCK_POLL_S:g} s, `campaign.claims.LOCK_POLL_S`" in (DOCS / "reliability.md").read_text()
