@@ -81,3 +81,11 @@ def test_readme_init_writes_every_key_with_its_unit_and_range(tmp_path):
             assert not p.unit or f"[{p.unit}]" in comment, f"{preset}: no unit for {p.key}"
             assert re.search(rf"^(# )?{p.key} = ", text, re.M), f"{preset}: {p.key} is not in the example"
         assert tomllib.loads(text)["preset"] == preset
+
+
+def test_readme_lists_the_campaign_figures_postprocess_draws():
+    from postprocess.campaignfigures import FIGURES
+    bullet = re.search(r"^- `figures/`: (.*?)^- ", README.read_text(), re.S | re.M).group(1)
+    named = re.findall(r"\b(\d[a-d](?:-[a-d])?) \(", bullet)
+    assert ["fig" + n.replace("-", "") for n in named] == list(FIGURES), named
+    assert "PNG and SVG" in bullet
