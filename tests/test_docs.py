@@ -283,3 +283,20 @@ def test_reliability_md_limits_are_the_planners_and_the_readers():
 def test_reliability_md_lock_poll_is_the_claims():
     from campaign.claims import LOCK_POLL_S
     assert f"every {LOCK_POLL_S:g} s, `campaign.claims.LOCK_POLL_S`" in (DOCS / "reliability.md").read_text()
+
+
+def test_architecture_md_job_scripts_and_the_test_cluster_are_as_it_says():
+    """A scheduler's script extends base.sh.j2 and overrides `directives` and `task_index`; SLURM is registered
+    with the one line it shows; the test cluster (docs/cluster.md, Notes) caps arrays at 4 tasks."""
+    text = " ".join((DOCS / "architecture.md").read_text().split())
+    assert 'which `extends "base.sh.j2"` and overrides the blocks `directives` and `task_index`' in text
+    slurm = (ROOT / "templates" / "jobs" / "slurm.sh.j2").read_text()
+    assert slurm.startswith('{% extends "base.sh.j2" %}')
+    assert "{% block directives %}" in slurm and "{% block task_index %}" in slurm
+    registry = (ROOT / "campaign" / "backends" / "__init__.py").read_text()
+    assert 'register_backend("slurm", "campaign.backends.slurm:SlurmBackend")' in registry
+    assert "`register_backend(\"pbs\", \"campaign.backends.pbs:PbsBackend\")`" in text
+    assert "with `MaxArraySize = 4`, so that seven smoke runs make two arrays" in " ".join(
+        (DOCS / "cluster.md").read_text().split())
+    assert re.search(r"^MaxArraySize=4$", (ROOT / ".ci" / "slurm-up").read_text(), re.M)
+    assert "def test_seven_runs_in_two_arrays" in (ROOT / "tests" / "test_slurm_chunks.py").read_text()
