@@ -300,3 +300,37 @@ def test_architecture_md_job_scripts_and_the_test_cluster_are_as_it_says():
         (DOCS / "cluster.md").read_text().split())
     assert re.search(r"^MaxArraySize=4$", (ROOT / ".ci" / "slurm-up").read_text(), re.M)
     assert "def test_seven_runs_in_two_arrays" in (ROOT / "tests" / "test_slurm_chunks.py").read_text()
+
+
+def _constants() -> list[str]:
+    from physics import grains, linefit, measures
+    from postprocess import basal, frames, overlaps, spreading
+    return [
+        f"h(x) in {grains.BIN_WIDTH_DIAMETERS:g} d bins",
+        f"smoothed over {frames.PACKING_SMOOTHING_FRAMES} frames",
+        f"over the central {measures.CENTRAL_FRACTION:.0%} of the width",
+        f"its {spreading.TRANSIENT_WINDOW}-frame running median is within **{spreading.TRANSIENT_TOLERANCE:.0%}**",
+        f"with at least {linefit.MIN_BLOCKS} blocks",
+        f"the slopes of {linefit.WINDOWS} independent, non-overlapping windows, sd/√{linefit.WINDOWS}",
+        f"| `too_few_frames` | fewer than {spreading.MIN_FRAMES} frames |",
+        f"| `poor_fit` | R² below {spreading.MIN_R2:g} |",
+        (f"slopes differ by more than {spreading.CURVATURE_SIGMAS:g} standard errors and "
+         f"{spreading.MIN_SLOPE_CHANGE:.0%}"),
+        f"the grains' volume changed by more than {spreading.MAX_SECTION_DRIFT:.0%}",
+        f"the slope is not {spreading.SPREADING_SIGMAS:g} standard errors above 0",
+        f"the layer is thinner than {spreading.THIN_LAYER_DIAMETERS:g} d where the fit starts",
+        f"overlap by more than {overlaps.OVERLAP_LIMIT_D:.0%} of d (99th percentile)",
+        f"over {overlaps.OVERLAP_FRAMES} frames spread over the shaking",
+        (f"widened back to at least {basal.MIN_WINDOW_PERIODS} periods (never into the {basal.RELEASE_PERIODS} periods "
+         "after the release)"),
+        f"\\|V\\| > {basal.SLIDING_THRESHOLD:g} aω",
+        f"μ_eff's seed scatter {basal.MU_SEED_SCATTER:g}",
+        (f"mean F_z off M g by more than {basal.WEIGHT_TOLERANCE:.0%} or a balance residual above "
+         f"{basal.BALANCE_TOLERANCE:.0%}"),
+    ]
+
+
+def test_results_md_quotes_the_analysis_constants():
+    text = " ".join((DOCS / "results.md").read_text().split())
+    missing = [phrase for phrase in _constants() if phrase not in text]
+    assert not missing, f"docs/results.md does not say (or no longer matches the code): {missing}"
