@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 import pandas as pd
 
@@ -59,7 +60,11 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
     spread = 100 * 2 * rows["relative_error_sd"].to_numpy(dtype=float)
     cost = rows["core_s"].to_numpy(dtype=float)
     knobs = list(dict.fromkeys(rows["knob"]))
-    colours = {k: f"C{i % 10}" for i, k in enumerate(knobs)}
+    # ten knobs and more (a full ladder has twelve) take the 20 colours of tab20, so that no two share one
+    palette = [f"C{i}" for i in range(10)] if len(knobs) <= 10 else \
+        [matplotlib.colormaps["tab20"](i) for i in (0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 1, 3, 5, 7, 9, 11, 13, 15, 17, 19)]
+    colours = {k: palette[i % len(palette)] for i, k in enumerate(knobs)}
+    labelled: list[float] = []  # costs of the chosen rungs labelled so far: near ones are stacked, not overlaid
     for i, row in rows.iterrows():
         x, y = abs(error[i]), cost[i]
         if not (math.isfinite(x) and math.isfinite(y) and y > 0):
@@ -71,8 +76,11 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
         ax.plot([x], [y], "o", ms=6, color=colour, mfc=colour if row["significant"] else "white", mew=1.2)
         if row["chosen"]:
             ax.plot([x], [y], "*", ms=16, color=colour, mec="black", mew=0.8, zorder=5)
+            near = sum(1 for other in labelled if abs(math.log10(other / y)) < 0.08)
+            labelled.append(y)
             ax.annotate(f"{row['knob']} = {_label(row['value'])}", (x, y), textcoords="offset points",
-                        xytext=(8, 4), fontsize=7)
+                        xytext=(10, 4 + 9 * near), fontsize=7,
+                        arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.5"} if near else None)
     front = [i for i in np.flatnonzero(rows["pareto"].to_numpy(dtype=bool)) if math.isfinite(error[i])]
     front.sort(key=lambda i: (cost[i], abs(error[i])))
     if front:

@@ -156,14 +156,14 @@ def analyse_ladder(layout: CampaignLayout, progress: Progress | None = None, tol
     for knob, values in request.analysis_knobs.items():
         rungs = []
         for value in _ordered(list({ANALYSIS_DEFAULTS[knob], *values})):
-            started = time.process_time()
             options = {} if value == ANALYSIS_DEFAULTS[knob] else {knob: value}
             result = process_campaign(layout.root, progress=progress, run_ids=base_ids, **options) \
                 if options else None
-            spent = (time.process_time() - started) / max(1, len(base_ids))
             variant = result.variant if result is not None else None
+            # the cost is the base rung's DEM runs: analysing one again costs about 1% of a run (bench/ratios.py,
+            # ratio 3), and a cached analysis nothing, so that running the ladder again gives the same table
             rungs.append(_measured(knob, value, ANALYSIS, base_ids, _read_csv(layout.points_table_for(variant)),
-                                   _read_csv(layout.results_table_for(variant)), base_cost + spent, base_note,
+                                   _read_csv(layout.results_table_for(variant)), base_cost, base_note,
                                    _failures(layout, base_ids)))
         rows += knob_rows(rungs, KNOBS[knob].fidelity_order([r.value for r in rungs]), tolerance)
     continuum = _continuum(layout, base_ids, request)

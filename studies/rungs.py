@@ -9,8 +9,8 @@ One row per rung in ``DIR/ladder.csv`` (:data:`LADDER_COLUMNS`):
 ``core_s``
     CPU seconds per run: LIGGGHTS' own (``cpu_s`` of state.json, measured with ``wait4``; ``core_s``,
     wall x ranks, for runs made before it was recorded; the planner's estimate for runs not yet run);
-    for an analysis rung, the base rung's plus that analysis' CPU time per run; for the continuum
-    model, its CPU time.
+    for an analysis rung, the base rung's (re-analysing a run costs about 1% of it, bench/ratios.py);
+    for the continuum model, its CPU time.
 ``w3_slope_m3_s, mu_eff, mu_eff_sd``
     the replicates' mean W^3 slope and mu_eff and the standard deviation of mu_eff between them, from
     ``results/points.csv`` (:mod:`postprocess.points`: a rung is a driving point of its own; an
@@ -155,5 +155,50 @@ def point_statistics(points: pd.DataFrame, run_ids: list[str]) -> dict[str, Any]
     return None
 
 
+def _shown_value(value: Any) -> str:
+    try:
+        return f"{float(value):g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def _finite(value: Any) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def markdown_table(table: pd.DataFrame) -> str:
+    """``ladder.csv``'s rows as a Markdown table (docs/fidelity.md shows these, made from its stored copies).
+
+    Columns: the knob and value, the replicates with a mu_eff of the runs planned, CPU seconds per run,
+    mu_eff and the replicates' sd, the relative error against the knob's reference with its standard error,
+    whether it is significant, the reference and chosen marks, and how runs ended when not ``ok``.
+    """
+    lines = ["| knob | value | replicates | CPU s per run | μ_eff ± sd | error vs reference | significant | "
+             "flags |", "|---|---|---|---|---|---|---|---|"]
+    for _, row in table.iterrows():
+        value = _shown_value(row["value"])
+        mark = " (reference)" if bool(row["faithful"]) else ""
+        mark += " **chosen**" if bool(row["chosen"]) else ""
+        mu = (f"{row['mu_eff']:.3f} ± {row['mu_eff_sd']:.3f}" if _finite(row["mu_eff_sd"]) and row["replicates"] > 1
+              else f"{row['mu_eff']:.3f}" if _finite(row["mu_eff"]) else "–")
+        if bool(row["faithful"]):
+            error = "0"
+        elif _finite(row["relative_error"]):
+            error = f"{100 * row['relative_error']:+.1f}%"
+            if _finite(row["relative_error_sd"]):
+                error += f" ± {100 * row['relative_error_sd']:.1f}%"
+        else:
+            error = "–"
+        flags = row["flags"] if isinstance(row["flags"], str) else ""
+        counted = f"{int(row['replicates'])} of {int(row['runs'])}" if int(row["runs"]) else "model"
+        lines.append(f"| {row['knob']} | {value}{mark} | {counted} | "
+                     f"{row['core_s']:.3g} | {mu} | {error} | {'yes' if bool(row['significant']) else 'no'} | "
+                     f"{flags} |")
+    return "\n".join(lines) + "\n"
+
+
 __all__ = ["LADDER_COLUMNS", "RungResult", "SIGNIFICANCE_SIGMAS", "error_spread", "knob_rows", "ladder_table",
-           "pareto_front", "point_statistics"]
+           "markdown_table", "pareto_front", "point_statistics"]

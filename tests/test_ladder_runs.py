@@ -15,7 +15,8 @@ from studies.rungs import LADDER_COLUMNS
 
 #: a smoke scene with enough frames for a W^3 slope, made cheap by a long timestep (0.5 t_R: the production
 #: limit, measured stable in docs/fidelity.md): about 3 s of CPU a run
-BASE = ('preset = "smoke"\nshake_s = 0.25\nframes_per_period = 4\ntimestep_rayleigh_fraction = 0.5\n[grid]\n'
+BASE = ('preset = "smoke"\nshake_s = 0.25\nframes_per_period = 4\ntimestep_rayleigh_fraction = 0.5\n'
+        'youngs_modulus_pa = 5e6\n[grid]\n'
         'amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n')
 ARGS = ["--point", "0.39,28,10", "--knob", "timestep_rayleigh_fraction=0.35", "--knob", "youngs_modulus_pa=2e6",
         "--knob", "transient_tolerance=0.05", "--knob", "fit_window=0.5", "--replicates", "2"]
@@ -57,6 +58,8 @@ def test_a_smoke_ladder_runs_and_writes_one_row_per_rung(ladder):
     cost = dict(zip(rungs, table["core_s"]))
     assert cost[("timestep_rayleigh_fraction", "0.35")] > 1.2 * cost[("timestep_rayleigh_fraction", "0.5")]
     assert cost[("model", "continuum")] < 0.1 * cost[("model", "dem")]
+    # an analysis rung costs the base rung's DEM runs it re-analyses
+    assert all(cost[(k, v)] == cost[("model", "dem")] for k, v in rungs if k in ("transient_tolerance", "fit_window"))
     continuum = table[table["value"] == "continuum"].iloc[0]
     assert continuum["replicates"] == 1 and continuum["mu_eff"] == pytest.approx(0.70, abs=0.01)
     assert layout.ladder_chart(".png").stat().st_size > 10_000 and layout.ladder_chart(".svg").is_file()
