@@ -106,9 +106,9 @@ PARAMETERS: tuple[Parameter, ...] = (
        why_range="LIGGGHTS 3.8 mixes discrete templates; 12 was checked to work"),
     _p("grain_density_kg_m3", "grain_density_kg_m3", 1.0, "kg/m3", float, 2650.0,
        "grain material density (quartz)", low=100.0, high=20000.0),
-    _p("youngs_modulus_pa", "youngs_modulus_pa", 1.0, "Pa", float, 5e6,
-       "Young's modulus of grains and tray (soft-particle choice: the W^3 slope did not change "
-       "between 5e6 and 5e7 Pa in a first test; the ladder charts it)", low=1e5, high=1e12,
+    _p("youngs_modulus_pa", "youngs_modulus_pa", 1.0, "Pa", float, 2e6,
+       "Young's modulus of grains and tray (soft grains: 2e6 Pa gives mu_eff within 2% of 5e7 Pa's on the demo "
+       "and smoke ladders, at a quarter of 5e7 Pa's cost; docs/fidelity.md)", low=1e5, high=1e12,
        why_range="below 1e5 Pa grains overlap by several percent of d (docs/fidelity.md)",
        study_low=1e3, why_study="the stability map of docs/fidelity.md goes down to where grains overlap by "
        "several percent of d; a softer bed sinks into itself"),
@@ -126,13 +126,15 @@ PARAMETERS: tuple[Parameter, ...] = (
        "rolling friction coefficient (epsd2); stands in for grain angularity: without it spheres have "
        "no angle of repose", low=0.0, high=1.0),
     # --- scene and numerics (model knobs the ladder will chart) ---
-    _p("slice_width_d", "slice_width_m", None, "d", float, 4.0,
-       "width of the y-periodic slice in grain diameters", low=1.0, high=200.0),
+    _p("slice_width_d", "slice_width_m", None, "d", float, 3.0,
+       "width of the y-periodic slice in grain diameters (3 d: within 1% of 6 d in mu_eff on the demo and smoke "
+       "ladders; 2 d doubles to triples the seeds' scatter; docs/fidelity.md)", low=1.0, high=200.0),
     _p("packing_fraction", "packing_fraction", 1.0, "", float, 0.6,
        "packing fraction used to turn the section S into a grain mass", low=0.3, high=0.74),
-    _p("timestep_rayleigh_fraction", "timestep_rayleigh_fraction", 1.0, "", float, 0.2,
+    _p("timestep_rayleigh_fraction", "timestep_rayleigh_fraction", 1.0, "", float, 0.35,
        "largest timestep as a fraction of the Rayleigh time of the smallest grain (the actual step is "
-       "shortened to fit a whole number of steps per period)", low=0.0, high=0.5, low_open=True,
+       "shortened to fit a whole number of steps per period; 0.35: within 2% of 0.1 in mu_eff on the demo and "
+       "smoke ladders, every bed at rest; docs/fidelity.md)", low=0.0, high=0.5, low_open=True,
        why_range="above about 0.5 t_R Hertz contacts are not resolved (at 2 t_R the bed explodes)",
        study_high=3.0, why_study="the stability map of docs/fidelity.md spans 0.1-3 t_R; beyond, every grain "
        "is lost within a few steps and there is nothing left to map"),

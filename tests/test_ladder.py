@@ -16,8 +16,8 @@ from studies.knobs import KNOBS, parse_knob
 from studies.ladder import ladder_document, make_request, read_request
 from studies.rungs import RungResult, error_spread, knob_rows, ladder_table, pareto_front
 
-BASE = 'preset = "smoke"\nshake_s = 0.25\nframes_per_period = 4\n[grid]\namplitude_mm = [0.3, 0.39]\n' \
-       'frequency_hz = [28]\nsection_mm2 = [10]\n'
+BASE = 'preset = "smoke"\nshake_s = 0.25\nframes_per_period = 4\nyoungs_modulus_pa = 5e6\n[grid]\n' \
+       'amplitude_mm = [0.3, 0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
 
 
 @pytest.mark.parametrize("text, message", [

@@ -18,7 +18,7 @@ GRID = SMOKE_GRID | {"seed": [0, 1]}
 
 
 def test_each_rung_repeats_the_grid_with_one_key_changed():
-    spec = parse_spec({"preset": "smoke", "grid": GRID,
+    spec = parse_spec({"preset": "smoke", "youngs_modulus_pa": 5e6, "grid": GRID,
                        "ladder": {"youngs_modulus_pa": [5e6, 2e7, 5e7], "frame": ["lab"]}})
     runs = list(spec.runs())
     # the base value 5e6 is the base rung (the grid itself), planned once
@@ -67,7 +67,8 @@ def test_bad_ladder_is_refused_with_field_value_and_range(ladder, message):
 
 def test_a_planned_ladder_names_the_rung_in_run_ids_and_records_study_overrides(tmp_path, capsys):
     spec = tmp_path / "ladder.toml"
-    spec.write_text('preset = "smoke"\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
+    spec.write_text('preset = "smoke"\ntimestep_rayleigh_fraction = 0.2\nyoungs_modulus_pa = 5e6\n[grid]\n'
+                    'amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
                     'seed = [0]\n[ladder]\ntimestep_rayleigh_fraction = [0.2, 1.5]\nyoungs_modulus_pa = [1e4]\n'
                     'beyond_limits = ["timestep_rayleigh_fraction", "youngs_modulus_pa"]\n')
     assert main(["plan", str(spec), "--out", str(tmp_path / "camp")]) == 0

@@ -8,6 +8,7 @@ import os
 import pytest
 
 from campaign.cli import main
+from campaign.parameters import BY_KEY
 from campaign.layout import CampaignLayout
 from campaign.state import RunState, write_state
 from specs import PAPER_GRID, write_spec
@@ -139,9 +140,9 @@ def test_manifest_is_plain_csv_in_si(tmp_path):
     main(["plan", str(spec), "--out", str(tmp_path / "c")])
     with open(tmp_path / "c" / "manifest.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert float(rows[0]["timestep_s"]) < 5e-6 and int(rows[0]["n_steps"]) > 1e5
+    assert float(rows[0]["timestep_s"]) < 1e-5 and int(rows[0]["n_steps"]) > 1e5
     assert float(rows[0]["grain_diameter_m"]) == pytest.approx(3e-4)
-    assert float(rows[0]["slice_width_m"]) == pytest.approx(1.2e-3)
+    assert float(rows[0]["slice_width_m"]) == pytest.approx(BY_KEY["slice_width_d"].default * 3e-4)
     assert os.path.getsize(tmp_path / "c" / "manifest.csv") < 10_000
 
 

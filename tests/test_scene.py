@@ -7,6 +7,7 @@ import re
 import pytest
 
 from campaign.errors import SpecError
+from campaign.parameters import BY_KEY
 from campaign.scene import build_scene, rayleigh_time_s, seeds_for, size_distribution
 from campaign.spec import parse_spec
 
@@ -29,8 +30,9 @@ def test_timestep_fits_whole_steps_per_period_below_the_limit():
     period = 1 / 28
     assert scene.steps_per_period * scene.timestep_s == pytest.approx(period, rel=1e-12)
     assert scene.steps_per_period % 4 == 0 and scene.dump_every_steps * 4 == scene.steps_per_period
-    assert scene.timestep_s <= 0.2 * scene.rayleigh_time_s
-    assert scene.timestep_s > 0.2 * scene.rayleigh_time_s * (1 - 4 / scene.steps_per_period)
+    fraction = BY_KEY["timestep_rayleigh_fraction"].default
+    assert scene.timestep_s <= fraction * scene.rayleigh_time_s
+    assert scene.timestep_s > fraction * scene.rayleigh_time_s * (1 - 4 / scene.steps_per_period)
     # frames fall on dump multiples: shaking starts on one
     assert scene.shake_start_step % scene.dump_every_steps == 0
     assert scene.shake_steps % scene.steps_per_period == 0
@@ -53,7 +55,7 @@ def test_size_distribution_is_mass_normalised_and_centred():
 
 def test_grain_count_follows_section_slice_and_packing():
     scene = build_scene(run_params(size_bins=1, grain_diameter_rel_spread=0.0))
-    volume = 0.6 * 90e-6 * 4 * 300e-6
+    volume = 0.6 * 90e-6 * BY_KEY["slice_width_d"].default * 300e-6
     assert scene.n_particles == round(volume / (math.pi / 6 * (300e-6) ** 3))
 
 

@@ -15,6 +15,7 @@ import pytest
 
 from campaign.cli import main
 from campaign.layout import CampaignLayout
+from campaign.parameters import BY_KEY
 from campaign.progress import ThermoTail
 from campaign.state import DONE, FAILED, read_state
 from campaign.verdict import SHAKING_KINETIC_ENERGY_LIMIT, RunScales, judge
@@ -25,7 +26,7 @@ LADDER = ('preset = "smoke"\nshake_s = 0.04\n[grid]\namplitude_mm = [0.39]\nfreq
 
 @pytest.fixture(scope="module")
 def timestep_map(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
-    """The smoke scene at 0.2 (the default), 1.1 and 1.3 Rayleigh times, run once."""
+    """The smoke scene at the default timestep (0.35 t_R), 1.1 and 1.3 Rayleigh times, run once."""
     folder = tmp_path_factory.mktemp("timesteps")
     (folder / "ladder.toml").write_text(LADDER)
     assert main(["plan", str(folder / "ladder.toml"), "--out", str(folder / "camp")]) == 0
@@ -50,7 +51,7 @@ def test_grains_lost_above_the_stable_timestep_are_reported_in_rayleigh_times(ti
 @pytest.mark.liggghts
 def test_a_bed_heated_by_its_timestep_is_done_with_a_warning(timestep_map):
     states = _states(timestep_map)
-    hot, default = states[1.1], states[0.2]
+    hot, default = states[1.1], states[BY_KEY["timestep_rayleigh_fraction"].default]
     assert hot.state == default.state == DONE
     assert default.warnings is None or not any("not at rest" in w for w in default.warnings)
     warning = next(w for w in hot.warnings if "not at rest" in w)
@@ -120,7 +121,8 @@ SOFT = ('preset = "smoke"\nshake_s = 0.04\n[grid]\namplitude_mm = [0.39]\nfreque
 
 @pytest.fixture(scope="module")
 def modulus_map(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
-    """The smoke scene at the default 5e6 Pa and at 1e4 Pa (below the production floor of 1e5 Pa), run once."""
+    """The smoke scene at the default modulus (2e6 Pa) and at 1e4 Pa (below the production floor of 1e5 Pa), run
+    once."""
     folder = tmp_path_factory.mktemp("moduli")
     (folder / "ladder.toml").write_text(SOFT)
     assert main(["plan", str(folder / "ladder.toml"), "--out", str(folder / "camp")]) == 0
@@ -136,8 +138,8 @@ def test_grains_softer_than_the_production_floor_overlap_by_percents_and_are_rep
         paths = modulus_map.run(run_id)
         si = paths.read_run_json()["si"]
         overlaps[si["youngs_modulus_pa"]] = run_overlaps(paths.dump_files(), si)
-    soft, default = overlaps[1e4], overlaps[5e6]
-    # measured (docs/fidelity.md): p99 4.5-5.0% of d at 1e4 Pa, 0.2-0.3% at 5e6 Pa
+    soft, default = overlaps[1e4], overlaps[BY_KEY["youngs_modulus_pa"].default]
+    # measured (docs/fidelity.md): p99 4.7% of d at 1e4 Pa, 0.33% at 2e6 Pa
     assert soft.p99_d > 1.5 * OVERLAP_LIMIT_D and default.p99_d < 0.25 * OVERLAP_LIMIT_D
     assert soft.soft and not default.soft and default.words() == ""
     assert soft.words().startswith("soft contacts: 1% of the grain contacts overlap by more than")

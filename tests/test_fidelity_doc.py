@@ -1,0 +1,178 @@
+"""docs/fidelity.md's ladders, the defaults chosen from them and the cost it states must not drift.
+
+The measured ladders are stored as their ``ladder.csv`` in ``docs/fidelity/<name>.csv`` (with the chart,
+``<name>.png``); every table of the page between ``<!-- ladder:<name>:start -->`` and ``...:end -->`` is
+made from one of them by :func:`studies.rungs.markdown_table`. Regenerate the tables after replacing a CSV:
+CAMPAIGN_REGEN_GOLDEN=1 .venv/bin/python -m pytest tests/test_fidelity_doc.py
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from campaign.parameters import BY_KEY, PRESETS
+from campaign.spec import load_spec
+from postprocess.spreading import FLAGS
+from studies.cost import EXPERIMENT_DEPTH_M, point_cost, resolved_parameters
+from studies.knobs import KNOBS
+from studies.rungs import LADDER_COLUMNS, SIGNIFICANCE_SIGMAS, markdown_table
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+FIDELITY = DOCS / "fidelity.md"
+LADDERS = DOCS / "fidelity"
+BLOCK = re.compile(r"(<!-- ladder:(?P<name>[\w-]+):start -->\n)(?P<body>.*?)(<!-- ladder:(?P=name):end -->)", re.S)
+DEFAULTS = re.compile(r"<!-- defaults:start -->\n(?P<body>.*?)<!-- defaults:end -->", re.S)
+COST = re.compile(r"<!-- cost:start -->(?P<body>.*?)<!-- cost:end -->", re.S)
+
+
+def _ladders() -> dict[str, pd.DataFrame]:
+    return {path.stem: pd.read_csv(path) for path in sorted(LADDERS.glob("*.csv"))}
+
+
+def test_every_ladder_table_of_the_page_is_made_from_its_stored_ladder():
+    text = FIDELITY.read_text(encoding="utf-8")
+    if os.environ.get("CAMPAIGN_REGEN_GOLDEN"):
+        text = BLOCK.sub(lambda m: m.group(1) + markdown_table(pd.read_csv(LADDERS / f"{m['name']}.csv"))
+                         + m.group(4), text)
+        FIDELITY.write_text(text, encoding="utf-8")
+    blocks = {m["name"]: m["body"] for m in BLOCK.finditer(text)}
+    ladders = _ladders()
+    assert set(blocks) == set(ladders), "every stored ladder is shown, and every table has its ladder"
+    for name, table in ladders.items():
+        assert blocks[name] == markdown_table(table), f"docs/fidelity.md's table {name} is not {name}.csv's"
+        assert (LADDERS / f"{name}.png").stat().st_size > 10_000, f"the chart of {name} is missing"
+        assert f"fidelity/{name}.png" in text
+
+
+def _troubled(flags: object) -> int:
+    """Runs of a rung that failed or ended with an unstable bed (the words of ladder.csv's flags that are no
+    spreading flag: grains_lost, not_at_rest, ...)."""
+    words = str(flags).split() if isinstance(flags, str) else []
+    return sum(int(count) for word, _, count in (w.rpartition(":") for w in words) if word not in FLAGS)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in LADDERS.glob("*.csv")))
+def test_a_stored_ladder_follows_the_ladders_rules(name):
+    # what campaign ladder writes (studies/rungs.py): errors against each knob's most faithful rung, significant
+    # beyond twice their standard error, the chosen rung the cheapest within the tolerance reached from the
+    # reference without a failed or unstable run
+    table = pd.read_csv(LADDERS / f"{name}.csv")
+    assert list(table.columns) == LADDER_COLUMNS
+    for knob, rows in table.groupby("knob", sort=False):
+        values = list(rows["value"])
+        order = KNOBS[knob].fidelity_order([_typed(knob, v) for v in values])
+        by_value = {_typed(knob, v): row for v, (_, row) in zip(values, rows.iterrows())}
+        reference = by_value[order[0]]
+        assert bool(reference["faithful"]) and rows["faithful"].sum() == 1
+        for value, row in by_value.items():
+            if math.isfinite(row["mu_eff"]):
+                assert row["mu_error"] == pytest.approx(row["mu_eff"] - reference["mu_eff"], abs=2e-6)
+                assert row["relative_error"] == pytest.approx(row["mu_error"] / reference["mu_eff"], abs=2e-6)
+            sd = row["mu_error_sd"]
+            assert bool(row["significant"]) == bool(math.isfinite(sd) and math.isfinite(row["mu_error"])
+                                                    and abs(row["mu_error"]) > SIGNIFICANCE_SIGMAS * sd + 1e-9)
+        reached = []
+        for value in order:
+            row = by_value[value]
+            if not (math.isfinite(row["relative_error"]) and abs(row["relative_error"]) <= 0.05
+                    and _troubled(row["flags"]) == 0):
+                break
+            if value != "continuum":
+                reached.append(value)
+        chosen = [v for v, row in by_value.items() if bool(row["chosen"])]
+        assert chosen == ([min(reached, key=lambda v: by_value[v]["core_s"])] if reached else [])
+
+
+def _typed(knob: str, value: object) -> object:
+    if knob in BY_KEY and BY_KEY[knob].kind is str or knob == "model":
+        return str(value)
+    return float(value)  # type: ignore[arg-type]
+
+
+def _defaults_table() -> list[tuple[str, str, str, str]]:
+    """(key, production, demo, evidence) of the page's table of defaults."""
+    body = DEFAULTS.search(FIDELITY.read_text(encoding="utf-8"))["body"]
+    rows = []
+    for line in body.strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        rows.append((cells[0].strip("`"), cells[1], cells[2], cells[3]))
+    return rows
+
+
+def _preset_value(preset: str, key: str) -> object:
+    return PRESETS[preset].get(key, BY_KEY[key].default)
+
+
+def test_the_presets_have_the_defaults_the_page_names():
+    rows = _defaults_table()
+    assert {key for key, *_ in rows} >= {"youngs_modulus_pa", "timestep_rayleigh_fraction", "slice_width_d",
+                                         "size_bins", "frames_per_period", "shake_s", "frame"}
+    for key, production, demo, _evidence in rows:
+        for preset, shown in (("production", production), ("demo", demo)):
+            value = _preset_value(preset, key)
+            if BY_KEY[key].kind is str:
+                assert shown == value, f"{preset} {key}: the page says {shown}, the preset has {value}"
+            else:
+                assert float(shown) == pytest.approx(float(value)), f"{preset} {key}: the page says {shown}"
+
+
+def _throughput_of_the_demo_ladder() -> float:
+    """Particle-steps per CPU second of the demo ladder's base rung: the planner's grains x steps of its spec
+    (docs/fidelity/demo.toml) over the rung's measured CPU seconds a run (demo.csv)."""
+    table = pd.read_csv(LADDERS / "demo.csv")
+    base = table[(table["knob"] == "model") & (table["value"] == "dem")].iloc[0]
+    spec = load_spec(LADDERS / "demo.toml")
+    (params,) = list(spec.grid_runs())
+    return point_cost(params, 1.0).particle_steps / float(base["core_s"])
+
+
+def test_the_cost_of_a_production_point_at_the_experiments_scale_is_the_pages():
+    body = COST.search(FIDELITY.read_text(encoding="utf-8"))["body"]
+    numbers = dict(re.findall(r"(\w+) = ([\d.e+]+)", body))
+    throughput = float(numbers["throughput"])
+    assert throughput == pytest.approx(_throughput_of_the_demo_ladder(), rel=0.005)
+    cost = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput, EXPERIMENT_DEPTH_M)
+    assert int(numbers["grains"]) == cost.n_particles and int(numbers["steps"]) == cost.n_steps
+    assert float(numbers["core_minutes"]) == pytest.approx(cost.core_minutes, rel=0.005)
+    assert f"({cost.core_minutes / 60:.1f} core-hours)" in body
+    before = point_cost(resolved_parameters((0.39, 28.0, 90.0), overrides=OLD_DEFAULTS), throughput,
+                        EXPERIMENT_DEPTH_M)
+    assert f"against {before.core_minutes:.0f} with the defaults before" in body
+    in_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput)
+    old_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0), overrides=OLD_DEFAULTS | {"slice_width_d": 4.0}),
+                           throughput)
+    assert f"{in_slice.core_minutes:.1f}\ncore-minutes a run (it was {old_slice.core_minutes:.1f}" in body
+
+
+#: the defaults before docs/fidelity.md chose them (the ladders' base specs pin them)
+OLD_DEFAULTS = {"youngs_modulus_pa": 5e6, "timestep_rayleigh_fraction": 0.2}
+
+
+def test_the_ladders_base_specs_are_the_scenes_the_page_names():
+    for name, preset in (("demo", "demo"), ("smoke", "smoke")):
+        spec = load_spec(LADDERS / f"{name}.toml")
+        assert spec.preset == preset
+        assert {k: spec.fixed[k] for k in OLD_DEFAULTS} == OLD_DEFAULTS
+    chosen = load_spec(LADDERS / "demo-defaults.toml")
+    assert chosen.fixed["youngs_modulus_pa"] == BY_KEY["youngs_modulus_pa"].default
+    assert chosen.fixed["timestep_rayleigh_fraction"] == BY_KEY["timestep_rayleigh_fraction"].default
+
+
+def test_the_readme_gives_the_defaults_and_the_cost_the_page_does():
+    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    sentence = readme[readme.index("- Soft grains ("):]
+    sentence = " ".join(sentence[:sentence.index("\n\n")].split())
+    e_mpa = BY_KEY["youngs_modulus_pa"].default / 1e6
+    assert f"Soft grains ({e_mpa:g} MPa" in sentence
+    assert f"a slice {BY_KEY['slice_width_d'].default:g} d wide" in sentence
+    assert f"a timestep of {BY_KEY['timestep_rayleigh_fraction'].default:g} t_R" in sentence
+    throughput = float(f"{_throughput_of_the_demo_ladder():.3g}")  # as docs/fidelity.md states it
+    full = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput, EXPERIMENT_DEPTH_M)
+    in_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput)
+    assert f"{in_slice.core_minutes:.1f} core-minutes a run in its slice" in sentence
+    assert f"{full.core_minutes / 60:.1f} core-hours at the experiment's full 150 mm depth" in sentence
