@@ -30,9 +30,11 @@ def plan(**keys):
 
 
 def test_off_by_default_leaves_run_ids_and_decks_as_before_the_stage_existed():
-    # run ids that main planned before the stage's keys existed (the same spec, the same ids)
-    assert [r.run_id for r in plan()] == ["a0.39mm_f28Hz_S90mm2_r0_75e0f409"]
-    assert [r.run_id for r in plan(frame="lab")] == ["a0.39mm_f28Hz_S90mm2_r0_b58a5c41"]
+    # run ids that main planned before the stage's keys existed (the same spec, the same ids; the modulus and
+    # timestep the defaults had then)
+    before = {"youngs_modulus_pa": 5e6, "timestep_rayleigh_fraction": 0.2}
+    assert [r.run_id for r in plan(**before)] == ["a0.39mm_f28Hz_S90mm2_r0_75e0f409"]
+    assert [r.run_id for r in plan(frame="lab", **before)] == ["a0.39mm_f28Hz_S90mm2_r0_b58a5c41"]
     # a stage that is off: its keys change neither the id nor the deck
     off = plan(precompaction_periods=200, precompaction_gamma=3.0)[0]
     assert off.run_id == plan()[0].run_id and off.deck == plan()[0].deck

@@ -20,7 +20,8 @@ from campaign.progress import ThermoTail
 from campaign.state import DONE, FAILED, read_state
 from campaign.verdict import SHAKING_KINETIC_ENERGY_LIMIT, RunScales, judge
 
-LADDER = ('preset = "smoke"\nshake_s = 0.04\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
+#: the modulus of the stability map (docs/fidelity/smoke.toml): at 2e6 Pa seed 0 loses grains at 1.1 t_R too
+LADDER = ('preset = "smoke"\nshake_s = 0.04\nyoungs_modulus_pa = 5e6\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
           '[ladder]\ntimestep_rayleigh_fraction = [1.1, 1.3]\nbeyond_limits = ["timestep_rayleigh_fraction"]\n')
 
 

@@ -23,12 +23,12 @@ from specs import SMOKE_GRID, write_spec
 
 
 @pytest.mark.parametrize("keys, words", [
-    ({"youngs_modulus_pa": 1e10, "shake_s": 1000.0},
+    ({"youngs_modulus_pa": 1e10, "shake_s": 1000.0, "timestep_rayleigh_fraction": 0.2},
      r"shake_s = 1000 s is 1\.48e\+10 steps at the timestep 6\.76e-08 s \(timestep_rayleigh_fraction = 0\.2 of the "
      r"Rayleigh time 3\.38e-07 s of the smallest grain\), over LIGGGHTS' limit of 2,147,483,647 steps per run command "
      r"\(2\^31 - 1\); allowed: shake_s <= 145 s at this timestep; shorten shake_s, raise timestep_rayleigh_fraction "
      r"\(at most 0\.5\), or lower youngs_modulus_pa"),
-    ({"timestep_rayleigh_fraction": 1e-300}, r"settle_s = 0\.09 s is 5\.95e\+303 steps at the timestep 1\.51e-305 s"),
+    ({"timestep_rayleigh_fraction": 1e-300, "youngs_modulus_pa": 5e6}, r"settle_s = 0\.09 s is 5\.95e\+303 steps at the timestep 1\.51e-305 s"),
     ({"timestep_rayleigh_fraction": 5e-324}, r"settle_s = 0\.09 s is inf steps at the timestep 0 s"),
 ])
 def test_a_run_of_more_steps_than_liggghts_takes_is_refused_at_plan_time(tmp_path, capsys, keys, words):
