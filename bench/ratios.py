@@ -14,7 +14,8 @@ its process, as ``campaign run`` records ``cpu_s``), so that other users' load c
    ``pandas.read_csv`` of every column (12 synthetic frames of 50,000 grains; bench/dump_read.py has the
    full comparison, with LPP's reader).
 3. **Postprocessing one run against its LIGGGHTS time**: one run of the preset is run by LIGGGHTS (its
-   CPU time), then postprocessed (``process_run``, CPU time): postprocess / LIGGGHTS.
+   CPU time), then postprocessed (``process_run``, CPU time): postprocess / LIGGGHTS; and with the
+   report's part of that run (``run_artifacts``: the ParaView series and the 3D snapshots, offscreen).
 4. **The continuum model per run against the DEM's**: ``campaign predict``'s model of the same run
    (``predict_run``, CPU time) against the same LIGGGHTS CPU time.
 """
@@ -39,6 +40,7 @@ from campaign.shell import liggghts_version
 from campaign.spec import load_spec
 from postprocess.dumps import iter_frames
 from postprocess.pipeline import process_run
+from postprocess.report import run_artifacts
 
 GRIDS = {"demo": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [24]\n",
          "smoke": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n"}
@@ -72,7 +74,7 @@ def plan_ratio(folder: Path, runs: int) -> tuple[float, float]:
     started = time.process_time()
     summary = plan_campaign(spec_path, folder / "planned")
     planner = time.process_time() - started
-    assert len(CampaignLayout(folder / "planned").run_ids()) == runs == len(summary.runs)
+    assert len(CampaignLayout(folder / "planned").run_ids()) == runs == len(summary.new)
     # the floor: the same bytes written bare (the decks and records rendered beforehand, not timed)
     spec = load_spec(spec_path)
     planned = build_runs(spec, spec_sha="0" * 64, ligg_version=liggghts_version())
@@ -119,8 +121,9 @@ def liggghts_cpu_s(layout: CampaignLayout, run_id: str) -> float:
     return cpu_s
 
 
-def run_ratios(folder: Path, preset: str) -> tuple[float, float, float, float, float]:
-    """(postprocess / LIGGGHTS, continuum / LIGGGHTS, LIGGGHTS CPU s, postprocess CPU s, continuum CPU s)."""
+def run_ratios(folder: Path, preset: str) -> tuple[float, float, float, float, float, float]:
+    """(postprocess / LIGGGHTS, continuum / LIGGGHTS, LIGGGHTS CPU s, postprocess CPU s, continuum CPU s,
+    report artifacts CPU s)."""
     spec = folder / "one.toml"
     spec.write_text(f'preset = "{preset}"\n[grid]\n{GRIDS[preset]}')
     plan_campaign(spec, folder / "one")
@@ -131,11 +134,14 @@ def run_ratios(folder: Path, preset: str) -> tuple[float, float, float, float, f
     row, fresh = process_run(layout, run_id, force=True)
     post = time.process_time() - started
     assert fresh and row["n_frames"] > 0
+    started = time.process_time()
+    run_artifacts(layout, run_id, snapshots=True)  # the report's part of one run: ParaView series, 3D snapshots
+    artifacts = time.process_time() - started
     si = layout.run(run_id).read_run_json()["si"]
     started = time.process_time()
     predict_run(run_id, si)
     model = time.process_time() - started
-    return post / dem, model / dem, dem, post, model
+    return post / dem, model / dem, dem, post, model, artifacts
 
 
 def main() -> None:
@@ -153,9 +159,10 @@ def main() -> None:
               f"({per_run * 1e3:.2f} ms of CPU per run planned)", flush=True)
         print(f"2. iter_frames (4 columns) / full pandas.read_csv = {read_ratio(folder / 'read'):.2f} "
               f"(12 frames x 50,000 grains; goal <= 0.5)", flush=True)
-        post, model, dem, post_s, model_s = run_ratios(folder / "run", args.preset)
+        post, model, dem, post_s, model_s, artifacts_s = run_ratios(folder / "run", args.preset)
         print(f"3. postprocessing one {args.preset} run / its LIGGGHTS run = {post:.3f} "
-              f"(CPU {post_s:.2f} s / {dem:.1f} s)")
+              f"(CPU {post_s:.2f} s / {dem:.1f} s: frames, fit, overlaps); with its report's ParaView series and "
+              f"3D snapshots {(post_s + artifacts_s) / dem:.3f} (CPU {post_s + artifacts_s:.2f} s)")
         print(f"4. continuum model of that run / its LIGGGHTS run = {model:.2g} "
               f"(CPU {model_s * 1e3:.0f} ms / {dem:.1f} s; {1 / model:,.0f}x cheaper)")
     print(f"(python {sys.version.split()[0]}, {os.cpu_count()} cores; CPU seconds, this process and LIGGGHTS')")
