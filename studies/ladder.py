@@ -35,6 +35,7 @@ from campaign.layout import CampaignLayout
 from campaign.parameters import BY_KEY
 from campaign.plan import PlanSummary, plan_campaign
 from campaign.predict import DEFAULT_MU, MU_MAX, MU_MIN
+from campaign.scene import size_distribution
 from campaign.spec import parse_spec, read_toml
 from studies.knobs import ANALYSIS, DEM, KNOBS, parse_knob
 
@@ -149,7 +150,8 @@ def plan_ladder(spec_path: Path, request: LadderRequest, out_dir: Path) -> PlanS
     spec_path = Path(spec_path)
     doc = ladder_document(read_toml(spec_path, "spec file", "write one with `campaign init`"), request,
                           str(spec_path))
-    parse_spec(doc, source=f"{spec_path} (as a ladder)")  # the knobs' study limits, before any file
+    spec = parse_spec(doc, source=f"{spec_path} (as a ladder)")  # the knobs' study limits, before any file
+    check_bin_widths(request, spec.fixed)
     with tempfile.TemporaryDirectory(prefix="campaign-ladder-") as folder:
         ladder_spec = Path(folder) / "ladder.toml"
         ladder_spec.write_text(tomli_w.dumps(doc), encoding="utf-8")
@@ -158,6 +160,20 @@ def plan_ladder(spec_path: Path, request: LadderRequest, out_dir: Path) -> PlanS
     record = json.dumps(request.record(), indent=2) + "\n"  # knobs in the order given
     atomic.write_if_changed(layout.ladder_record, record)
     return summary
+
+
+def check_bin_widths(request: LadderRequest, fixed: dict[str, Any]) -> None:
+    """Refuse a ``bin_width_d`` rung narrower than the base rung's largest grain (the runs it re-analyses), before
+    any run: postprocess would refuse it only after every run is done."""
+    diameters_m, _ = size_distribution(float(fixed["grain_diameter_um"]) * 1e-6,
+                                       float(fixed["grain_diameter_rel_spread"]), int(fixed["size_bins"]))
+    largest_d = max(diameters_m) / (float(fixed["grain_diameter_um"]) * 1e-6)
+    for value in request.analysis_knobs.get("bin_width_d", []):
+        if value < largest_d - 1e-12:
+            raise SpecError(f"--knob bin_width_d={value:g} is narrower than the largest grain of the ladder's base "
+                            f"rung ({largest_d:.3g} d with size_bins = {fixed['size_bins']} and "
+                            f"grain_diameter_rel_spread = {fixed['grain_diameter_rel_spread']:g}): postprocess "
+                            f"cannot bin at it; give bin widths of {largest_d:.3g} d or more")
 
 
 def read_request(layout: CampaignLayout) -> LadderRequest:

@@ -83,7 +83,7 @@ def test_the_ladder_spec_is_the_base_spec_at_one_point_with_replicates_and_the_k
 def test_plan_only_writes_an_ordinary_campaign_folder_and_planning_again_changes_nothing(tmp_path, capsys):
     (tmp_path / "base.toml").write_text(BASE)
     argv = ["ladder", str(tmp_path / "base.toml"), "--point", "0.39,28,10", "--knob", "youngs_modulus_pa=2e6,2e7",
-            "--knob", "frame=lab", "--knob", "bin_width_d=1,3", "--replicates", "2", "--out", str(tmp_path / "lad"),
+            "--knob", "frame=lab", "--knob", "bin_width_d=1.5,3", "--replicates", "2", "--out", str(tmp_path / "lad"),
             "--plan-only"]
     assert main(argv) == 0
     assert "campaign submit" in capsys.readouterr().out
@@ -94,7 +94,7 @@ def test_plan_only_writes_an_ordinary_campaign_folder_and_planning_again_changes
     assert sum("frame-lab" in i for i in ids) == 2 and sum("youngs_modulus_pa2e+07" in i for i in ids) == 2
     spec = load_spec(layout.spec)
     assert spec.ladder == {"youngs_modulus_pa": [2e6, 2e7], "frame": ["lab"]}
-    assert read_request(layout).analysis_knobs == {"bin_width_d": [1.0, 3.0]}
+    assert read_request(layout).analysis_knobs == {"bin_width_d": [1.5, 3.0]}
     assert json.loads(layout.ladder_record.read_text())["point"] == {"amplitude_mm": 0.39, "frequency_hz": 28.0,
                                                                        "section_mm2": 10.0}
     before = {p: p.stat().st_mtime_ns for p in layout.root.rglob("*") if p.is_file()}
@@ -104,6 +104,16 @@ def test_plan_only_writes_an_ordinary_campaign_folder_and_planning_again_changes
     assert main(["status", str(layout.root)]) == 0
     shown = capsys.readouterr().out
     assert all(run_id in shown for run_id in ids)
+
+
+def test_a_bin_width_narrower_than_the_largest_grain_is_refused_before_any_run(tmp_path, capsys):
+    # the smoke scene's 3 sizes reach 1.2 d: the smoke ladder of docs/fidelity.md stopped here after its 48 runs
+    (tmp_path / "base.toml").write_text(BASE)
+    code = main(["ladder", str(tmp_path / "base.toml"), "--point", "0.39,28,10", "--knob", "bin_width_d=1,3",
+                 "--out", str(tmp_path / "lad"), "--plan-only"])
+    assert code == 2 and not (tmp_path / "lad").exists()
+    assert ("--knob bin_width_d=1 is narrower than the largest grain of the ladder's base rung (1.2 d with "
+            "size_bins = 3") in capsys.readouterr().err
 
 
 def test_a_refused_ladder_writes_nothing(tmp_path, capsys):
