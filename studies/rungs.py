@@ -176,8 +176,8 @@ def markdown_table(table: pd.DataFrame) -> str:
     mu_eff and the replicates' sd, the relative error against the knob's reference with its standard error,
     whether it is significant, the reference and chosen marks, and how runs ended when not ``ok``.
     """
-    lines = ["| knob | value | replicates | CPU s per run | μ_eff ± sd | error vs reference | significant | "
-             "flags |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| knob | value | replicates | CPU s per run | μ_eff ± sd | error vs reference ± its standard error | "
+             "significant (beyond 2 standard errors) | flags |", "|---|---|---|---|---|---|---|---|"]
     for _, row in table.iterrows():
         value = _shown_value(row["value"])
         mark = " (reference)" if bool(row["faithful"]) else ""
