@@ -176,3 +176,39 @@ def test_the_readme_gives_the_defaults_and_the_cost_the_page_does():
     in_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput)
     assert f"{in_slice.core_minutes:.1f} core-minutes a run in its slice" in sentence
     assert f"{full.core_minutes / 60:.1f} core-hours at the experiment's full 150 mm depth" in sentence
+
+
+def _hand_table(header_start: str) -> list[list[str]]:
+    """The rows of the page's table whose header begins with ``header_start`` (cells stripped)."""
+    lines = FIDELITY.read_text(encoding="utf-8").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header_start))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+    return rows
+
+
+@pytest.mark.parametrize("header, name, mu_column, cost_column", [
+    ("| dt / t_R |", "smoke-timestep", 5, 6), ("| E (Pa) |", "smoke-youngs", 4, 6)])
+def test_the_stability_maps_mu_eff_and_cost_are_their_ladders(header, name, mu_column, cost_column):
+    table = pd.read_csv(LADDERS / f"{name}.csv")
+    rows = table[table["knob"] != "model"]
+    by_value = {float(v): row for v, (_, row) in zip(rows["value"], rows.iterrows())}
+    checked = 0
+    for cells in _hand_table(header):
+        if "," in cells[0]:  # "1.2, 1.5, 2, 3": the runs that lost every grain
+            assert all(by_value[float(v)]["replicates"] == 0 for v in cells[0].split(","))
+            continue
+        row = by_value[float(cells[0])]
+        mu, _, sd = cells[mu_column].split(" (")[0].partition(" ± ")
+        assert float(mu) == pytest.approx(row["mu_eff"], abs=6e-4) and float(sd) == pytest.approx(row["mu_eff_sd"],
+                                                                                                  abs=6e-4)
+        assert float(cells[cost_column].split(" (")[0]) == pytest.approx(row["core_s"], rel=0.03)
+        if name == "smoke-youngs" and cells[5] != "reference":  # "−9.0% (significant)"
+            error = float(cells[5].split("%")[0].replace("\u2212", "-")) / 100
+            assert error == pytest.approx(row["relative_error"], abs=6e-4)
+            assert ("significant" in cells[5]) == bool(row["significant"])
+        checked += 1
+    assert checked >= 7
