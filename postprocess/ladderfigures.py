@@ -26,7 +26,15 @@ def _label(value: object) -> str:
         return str(value)
 
 
-def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, title: str = "") -> list[Path]:
+def _is(value: object, default: object) -> bool:
+    try:
+        return float(value) == float(default)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return str(value) == str(default)
+
+
+def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, title: str = "",
+                defaults: dict[str, object] | None = None) -> list[Path]:
     """Cost per run (CPU seconds, log scale) against the relative error in mu_eff of every rung of ``table``.
 
     Each rung is a point with a horizontal bar of twice its error's standard error (the replicates' spread);
@@ -45,6 +53,9 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
         The relative error a default may make (dimensionless).
     title : str
         What the ladder measured (point, scene, replicates).
+    defaults : dict, optional
+        Knob -> the value its preset has now (the defaults chosen, docs/fidelity.md): that rung gets a square
+        and a ``default`` mark in the table.
 
     Returns
     -------
@@ -74,6 +85,8 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
         ax.errorbar([x], [y], xerr=None if xerr is None else [[min(xerr, x)], [xerr]], fmt="none", ecolor=colour,
                     elinewidth=0.8, capsize=2, alpha=0.7)
         ax.plot([x], [y], "o", ms=6, color=colour, mfc=colour if row["significant"] else "white", mew=1.2)
+        if defaults is not None and row["knob"] in defaults and _is(row["value"], defaults[row["knob"]]):
+            ax.plot([x], [y], "s", ms=13, mfc="none", mec="black", mew=1.0, zorder=6)
         if row["chosen"]:
             ax.plot([x], [y], "*", ms=16, color=colour, mec="black", mew=0.8, zorder=5)
             near = sum(1 for other in labelled if abs(math.log10(other / y)) < 0.08)
@@ -96,6 +109,8 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
     for knob in knobs:
         ax.plot([], [], "o", color=colours[knob], label=knob)
     ax.plot([], [], "*", ms=12, color="0.5", mec="black", label="chosen: cheapest within tolerance")
+    if defaults is not None:
+        ax.plot([], [], "s", ms=9, mfc="none", mec="black", label="the preset's default now")
     ax.set_yscale("log")
     ax.set_xlim(left=0)
     label_axes(fig, ax, r"|error in $\mu_{eff}$| against the knob's most faithful rung (%)",
@@ -105,17 +120,19 @@ def plot_ladder(table: pd.DataFrame, stem: Path | str, tolerance: float = 0.05, 
     side.axis("off")
     side.text(0.0, 0.0, "Bars: 2 standard errors of each error (the replicates' spread). Filled: an error beyond it "
               "(significant);\nhollow: not told apart from the seeds' scatter. An error counts only beyond the "
-              "replicate spread.\nThe chosen default of each knob (star) is the cheapest rung within the tolerance, "
-              "reached from the\nmost faithful one without a failed or unstable run; the continuum model assumes its "
-              "friction.", transform=side.transAxes, fontsize=7.5, va="bottom", color="0.15")
+              "replicate spread.\nThe chosen rung of each knob (star) is the cheapest within the tolerance, reached "
+              "from the most\nfaithful one without a failed or unstable run; the continuum model assumes its friction. "
+              "A square:\nthe value the preset has now (the defaults chosen over the ladders, docs/fidelity.md).", transform=side.transAxes, fontsize=7.5, va="bottom", color="0.15")
     cells = [[row["knob"], _label(row["value"]), f"{int(row['replicates'])}", f"{row['core_s']:.3g}",
               f"{row['mu_eff']:.3f} ± {row['mu_eff_sd']:.3f}" if math.isfinite(row["mu_eff_sd"]) else
               f"{row['mu_eff']:.3f}", f"{100 * row['relative_error']:+.1f}%", "yes" if row["significant"] else "no",
-              ("ref" if row["faithful"] else "") + (" *" if row["chosen"] else "")]
+              ("ref" if row["faithful"] else "") + (" *" if row["chosen"] else "")
+              + (" default" if defaults is not None and row["knob"] in defaults
+                 and _is(row["value"], defaults[row["knob"]]) else "")]
              for _, row in rows.iterrows()]
     shown = side.table(cellText=cells, colLabels=["knob", "value", "n", "core-s", "mu_eff ± sd", "error", "signif.",
                                                   ""], loc="upper center", cellLoc="right", colLoc="right",
-                       colWidths=[0.30, 0.11, 0.04, 0.09, 0.17, 0.09, 0.08, 0.07])
+                       colWidths=[0.28, 0.10, 0.04, 0.08, 0.16, 0.08, 0.07, 0.13])
     shown.auto_set_font_size(False)
     shown.set_fontsize(7)
     shown.scale(1.0, 1.15)

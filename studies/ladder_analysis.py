@@ -19,6 +19,7 @@ import pandas as pd
 from campaign import atomic
 from campaign.errors import CampaignError, SpecError
 from campaign.layout import CampaignLayout
+from campaign.parameters import BY_KEY, PRESETS
 from campaign.predict import predict_run
 from campaign.spec import Spec, load_spec
 from campaign.state import DONE, FAILED, read_state
@@ -170,8 +171,19 @@ def analyse_ladder(layout: CampaignLayout, progress: Progress | None = None, tol
     rows += knob_rows([continuum, base], KNOBS[MODEL_KNOB].fidelity_order([CONTINUUM, DEM_MODEL]), tolerance)
     table = ladder_table(rows)
     atomic.write_text(layout.ladder_table, table.to_csv(index=False, float_format="%.6g"))
-    charts = plot_ladder(table, layout.ladder_chart(""), tolerance=tolerance, title=_title(request, spec))
+    charts = plot_ladder(table, layout.ladder_chart(""), tolerance=tolerance, title=_title(request, spec),
+                         defaults=preset_defaults(spec.preset, [*spec.ladder, *request.analysis_knobs]))
     return LadderResult(table, layout.ladder_table, charts)
+
+
+def preset_defaults(preset: str, knobs: list[str]) -> dict[str, object]:
+    """Knob -> the value ``preset`` gives it now (spec keys), or postprocess's default (analysis knobs); the model
+    knob's is the DEM."""
+    values: dict[str, object] = {MODEL_KNOB: DEM_MODEL}
+    for knob in knobs:
+        values[knob] = ANALYSIS_DEFAULTS[knob] if knob in ANALYSIS_DEFAULTS else \
+            PRESETS[preset].get(knob, BY_KEY[knob].default)
+    return values
 
 
 def _title(request: LadderRequest, spec: Spec) -> str:

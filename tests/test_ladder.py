@@ -182,10 +182,11 @@ def test_the_chart_is_written_from_the_table(tmp_path):
                        _rung("dem", 0.70, 0.02, 3, 30.0, knob="model")], ["dem", "continuum"], 0.05)
     table = ladder_table(rows)
     assert list(table["pareto"]) == [False, False, False, True, True]  # the continuum (cheapest), the base (error 0)
-    paths = plot_ladder(table, tmp_path / "ladder", title="test")
+    paths = plot_ladder(table, tmp_path / "ladder", title="test", defaults={"a": 2, "model": "dem"})
     assert [p.name for p in paths] == ["ladder.png", "ladder.svg"] and all(p.stat().st_size > 10_000 for p in paths)
     svg = (tmp_path / "ladder.svg").read_text()
     assert "An error counts only beyond the" in svg and "Pareto front" in svg and "tolerance 5%" in svg
+    assert "the preset's default now" in svg and svg.count("ref * default") == 1  # the DEM rung of the model knob
 
 
 def test_a_rung_with_a_failed_or_unstable_run_stops_the_choice():
