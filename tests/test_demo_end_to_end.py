@@ -5,8 +5,8 @@ run two at a time, postprocessed with the report (friction law, figures, ParaVie
 tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 mm2 alone: mu_eff = 0.684 +/- 0.020
 (analysis version 4; 24 seed replicates of that point scatter by 0.018 around 0.680); rolling friction 0.2 lifts
 it above tray_friction = 0.6 (with 0.05 it was 0.566).
-The floor's own friction on the layer is about half of mu_eff (notes/issue11-findings.md, demo scene
-a = 0.3-0.5 mm: 0.35-0.40 against 0.63-0.78), and runs.csv says so.
+The floor's own friction on the layer is about half of mu_eff (demo at the defaults of issue 14, E = 2e6 Pa,
+0.35 t_R: 0.35-0.39 against mu_eff 0.65-0.81), and runs.csv says so.
 """
 from __future__ import annotations
 
