@@ -137,18 +137,20 @@ def _deep_layers(law: dict[str, Any]) -> list[Finding]:
 
 
 def _basal(ok: pd.DataFrame) -> list[Finding]:
-    """The floor's own friction against mu_eff, where the runs recorded it (issue 11's columns)."""
-    columns = [c for c in ok.columns if c.startswith("basal")]
-    if not columns or ok.empty:
+    """The floor's own friction against mu_eff, over the runs whose series could be compared (``basal_flag`` ok
+    or disagrees: :func:`postprocess.basal.compare_with_mu_eff` judged each run, within its errors)."""
+    judged = ok[ok["basal_flag"].isin(["ok", "disagrees"])] if "basal_flag" in ok else ok.iloc[:0]
+    if judged.empty:
         return [Finding("the slider analogy at the base", "μ inferred from the spreading is the basal friction "
-                        "(the analogy with a sliding block)", "the floor's force is not recorded in these runs",
-                        CANNOT_TELL, "runs.csv has no basal-friction column")]
-    column = columns[0]
-    dem = f"{column} = {_range(ok[column])} against μ_eff = {_range(ok['mu_eff'])}"
-    ratio = ok["mu_eff"] / ok[column]
-    verdict = AGREES if (abs(ratio - 1) <= PAPER_MU_TOLERANCE).all() else DISAGREES
+                        "(the analogy with a sliding block)", "the floor's force is not compared in these runs",
+                        CANNOT_TELL, "no run has a basal-force series it could compare with its μ_eff "
+                        "(basal_flag ok or disagrees in runs.csv)")]
+    dem = f"basal_friction = {_range(judged['basal_friction'])} against μ_eff = {_range(judged['mu_eff'])}"
+    apart = int((judged["basal_flag"] == "disagrees").sum())
+    verdict = DISAGREES if apart else AGREES
     return [Finding("the slider analogy at the base", "μ inferred from the spreading is the basal friction",
-                    dem, verdict, f"μ_eff / {column} = {_range(ratio)}")]
+                    dem, verdict, f"{apart} of {len(judged)} runs disagree beyond their errors (basal_flag); "
+                    f"μ_eff / basal_friction = {_range(judged['mu_eff'] / judged['basal_friction'])}")]
 
 
 def compare(table: pd.DataFrame, law: dict[str, Any], contact_friction: float | None) -> list[Finding]:
