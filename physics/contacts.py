@@ -58,7 +58,9 @@ def contact_overlaps(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m: A
     r_max = float(r.max())
     span = float(max(np.ptp(x), np.ptp(z))) + 4 * r_max
     # periods far longer than the layer in x and z: only y wraps
-    points = np.column_stack([x - x.min() + r_max, np.mod(y, slice_width_m), z - z.min() + r_max])
+    wrapped = np.mod(y, slice_width_m)
+    wrapped[wrapped >= slice_width_m] = 0.0  # np.mod(-1e-20, L) is L itself, which cKDTree's box refuses
+    points = np.column_stack([x - x.min() + r_max, wrapped, z - z.min() + r_max])
     tree = cKDTree(points, boxsize=[4 * span, slice_width_m, 4 * span])
     pairs = tree.query_pairs(2 * r_max, output_type="ndarray")
     if pairs.size == 0:

@@ -45,3 +45,12 @@ def test_bad_arrays_are_refused():
         contact_overlaps([0.0], [0.0, 1.0], [0.0], [R], 1e-3)
     with pytest.raises(DomainError, match="slice_width_m = 0.0 must be positive"):
         contact_overlaps([0.0], [0.0], [0.0], [R], 0.0)
+
+
+def test_a_grain_a_hair_below_y_0_wraps_into_the_slice():
+    # np.mod(-1e-20, ly) == ly exactly: the periodic tree refused it ("greater than the size of the periodic box")
+    ly = 1.2e-3
+    x, z, r = np.array([0.0, 0.0]), np.array([1e-3, 1e-3]), np.full(2, R)
+    y = np.array([-1e-20, 2 * R - 3e-6])  # overlapping by 3 um
+    pairs, _ = contact_overlaps(x, y, z, r, ly)
+    assert pairs == pytest.approx([3e-6], rel=1e-6)
