@@ -102,9 +102,11 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
 
 
-def _scenes(spec: Spec, throughput: float | None, measured: list[Any]) -> Iterator[tuple[dict[str, Any], Scene]]:
-    """Each run's parameters and scene, in grid order; the spreading warnings assume the friction
-    :func:`campaign.friction.expected_friction` gives (the spec's ``expected_mu``, else the measured mu_eff)."""
+def _scenes(spec: Spec, throughput: float | None,
+            measured: list[Any]) -> Iterator[tuple[str, dict[str, Any], dict[str, Any], Scene]]:
+    """Each run's id, parameters, SI parameters and scene, in grid order (a run id once); the spreading
+    warnings assume the friction :func:`campaign.friction.expected_friction` gives (the spec's
+    ``expected_mu``, else the measured mu_eff)."""
     seen: set[str] = set()
     for params in spec.runs():
         run_id = make_run_id(params, spec.id_keys(params))
@@ -113,28 +115,28 @@ def _scenes(spec: Spec, throughput: float | None, measured: list[Any]) -> Iterat
         seen.add(run_id)
         si = to_si(params)
         friction = expected_friction(si, float(gamma(si["amplitude_m"], si["frequency_hz"])), measured)
-        yield params, build_scene(params, throughput=throughput, friction=friction)
+        yield run_id, params, si, build_scene(params, throughput=throughput, friction=friction)
 
 
 def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None,
-              layout: CampaignLayout | None = None) -> Iterator[PlannedRun]:
+              layout: CampaignLayout | None = None, measured: list[Any] | None = None) -> Iterator[PlannedRun]:
     """Validate and render the runs one at a time (raises :class:`SpecError` at the first bad one).
 
     The spreading warnings assume the friction :func:`campaign.friction.expected_friction` gives:
     the spec's ``expected_mu``, else the campaign's measured ``mu_eff`` (``layout``'s results), else
-    the default.
+    the default (``measured``: those runs, when the caller has read them already).
     """
     template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + [MESH_TEMPLATE])
-    for params, scene in _scenes(spec, throughput, measured_runs(layout)):
-        run_id = make_run_id(params, spec.id_keys(params))
-        si = to_si(params)
+    measured = measured_runs(layout) if measured is None else measured
+    for run_id, params, si, scene in _scenes(spec, throughput, measured):
+        derived = scene.derived_record()
         context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
-                   "derived": scene.derived_record(), "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
+                   "derived": derived, "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
                    "basal_file": BASAL}
         deck = render(FRAME_TEMPLATES[si["frame"]], context)
         meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
                   for name in TRAY_MESHES} if si["frame"] == "lab" else {}
-        record = {"run_id": run_id, "parameters": params, "si": si, "derived": scene.derived_record(),
+        record = {"run_id": run_id, "parameters": params, "si": si, "derived": derived,
                   "choices": scene.choices, "warnings": scene.warnings,
                   "provenance": {"spec_sha256": spec_sha, "package_version": __version__,
                                  "template_sha256": template_sha, "liggghts_version": ligg_version,
@@ -152,12 +154,12 @@ def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: floa
 
 
 def survey(spec: Spec, summary: PlanSummary, throughput: float | None = None,
-           layout: CampaignLayout | None = None) -> list[str]:
+           layout: CampaignLayout | None = None, measured: list[Any] | None = None) -> list[str]:
     """The first pass: every run's scene (which validates it), added up into ``summary.totals``, its warnings
     kept in ``summary``; returns the run ids in grid order. Nothing is rendered or written."""
     run_ids: list[str] = []
-    for params, scene in _scenes(spec, throughput, measured_runs(layout)):
-        run_id = make_run_id(params, spec.id_keys(params))
+    measured = measured_runs(layout) if measured is None else measured
+    for run_id, params, _si, scene in _scenes(spec, throughput, measured):
         run_ids.append(run_id)
         summary.totals.add(scene.n_particles, scene.n_steps, scene.est_core_seconds,
                            frames_of(scene.shake_steps, scene.dump_every_steps),
@@ -218,7 +220,8 @@ def plan_campaign(spec_path: Path, out_dir: Path, *, yes: bool = False) -> PlanS
     layout = CampaignLayout(out_dir)
     throughput = measured_throughput(layout)
     summary = PlanSummary(out_dir=Path(out_dir), runs=[])
-    run_ids = survey(spec, summary, throughput, layout)
+    measured = measured_runs(layout)  # read once for both passes
+    run_ids = survey(spec, summary, throughput, layout, measured)
     summary.throughput = throughput or float(spec.fixed.get("throughput_particle_steps_per_core_s") or 0.0)
     check_limits(summary.totals, layout.root, yes)
     try:
@@ -239,7 +242,7 @@ def plan_campaign(spec_path: Path, out_dir: Path, *, yes: bool = False) -> PlanS
         writer = csv.writer(manifest, lineterminator="\n")
         writer.writerow(manifest_header())
         for run in iter_runs(spec, spec_sha=spec.sha256(), ligg_version=liggghts_version(), throughput=throughput,
-                             layout=layout):
+                             layout=layout, measured=measured):
             _write_run(layout, run, summary)
             writer.writerow(manifest_row(run))
             if len(summary.runs) < SHOWN_RUNS:

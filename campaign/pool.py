@@ -20,7 +20,7 @@ from campaign.layout import CampaignLayout
 from campaign.progress import CampaignSnapshot, PlainReporter, Reporter
 from campaign.runner import (POLL_S, RunOutcome, StopRequest, check_programs, check_run_options, default_jobs,
                              edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
-from campaign.state import DAMAGED, DONE, FAILED, RunState, hostname, read_state, utc_now
+from campaign.state import DAMAGED, DONE, EDITED_DECK, FAILED, RunState, hostname, read_state, utc_now
 
 #: the main thread wakes at least this often (s), so a signal that reached another thread is handled at once
 MAIN_WAKE_S = 0.2
@@ -156,7 +156,8 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
             reporter.event(DAMAGED, run_id, states[run_id].reason or "", CampaignSnapshot(total=len(run_ids)))
     todo = [run_id for run_id in run_ids
             if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named,
-                             edited_ok=edited_ok(layout.run(run_id), allow_edited)) is None]
+                             edited_ok=states[run_id].cause == EDITED_DECK  # the deck is hashed only then
+                             and edited_ok(layout.run(run_id), allow_edited)) is None]
     if todo:  # a missing liggghts or mpirun is said once, before any run is claimed (none is marked failed)
         check_programs(ranks)
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))

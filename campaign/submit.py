@@ -25,7 +25,7 @@ from campaign.backends.base import Scheduler
 from campaign.cluster import find_profile, resolve_options, with_scheduler
 from campaign.errors import RunError, SpecError
 from campaign.layout import CampaignLayout
-from campaign.runner import claim_lock
+from campaign.claims import claim_lock
 from campaign.state import FAILED, RETAKEN_CAUSES, RUNNING, read_state, utc_now, write_state
 from campaign.status import RunStatus, merge_views
 from campaign.submissions import Submission

@@ -79,10 +79,14 @@ def energy_check(tail: ThermoTail, scales: RunScales) -> tuple[str | None, str |
     if settle and scales.rest_energy_j > 0:
         rest = settle[-1] / scales.rest_energy_j
         if rest > REST_KINETIC_ENERGY_LIMIT:
-            return None, (f"the bed was not at rest when the shaking began: kinetic energy {rest:.2g} x M g d "
+            return None, (f"the bed was {NOT_AT_REST} when the shaking began: kinetic energy {rest:.2g} x M g d "
                           f"(a settled bed: below {REST_KINETIC_ENERGY_LIMIT:g}; numerical heating from a large "
                           f"timestep, or settle_s too short); {scales.timestep_words()}, or raise settle_s")
     return None, None
+
+
+#: the words of a done run's warning when its bed was not at rest before shaking (studies.ladder_analysis reads it)
+NOT_AT_REST = "not at rest"
 
 
 @dataclass
@@ -177,5 +181,6 @@ def judge(*, exit_code: int, tail: ThermoTail, n_steps: int | None, grains_expec
     return Verdict(DONE, grains_lost=lost, warnings=[unsettled] if unsettled else [])
 
 
-__all__ = ["GRAINS_SHORT_TOLERANCE", "INSERTION_WARNING", "LOST_ATOMS_ERROR", "MISSING_PROGRAM", "REST_KINETIC_ENERGY_LIMIT",
+__all__ = ["GRAINS_SHORT_TOLERANCE", "INSERTION_WARNING", "LOST_ATOMS_ERROR", "MISSING_PROGRAM", "NOT_AT_REST",
+           "REST_KINETIC_ENERGY_LIMIT",
            "RunScales", "SHAKING_KINETIC_ENERGY_LIMIT", "Verdict", "energy_check", "grains_lost", "judge"]

@@ -224,7 +224,8 @@ def fit_line(t_s: ArrayLike, y: ArrayLike, block_length: int | None = None, resa
     if not math.isfinite(slope) or n < 4:
         return LineFit(slope, intercept, r2, se_ols, math.nan, math.nan, math.nan, "", 0, 0, n)
     residual = v - (slope * t + intercept)
-    rho_residual = min(max(_lag1(residual) + (1 + 3 * max(_lag1(residual), 0.0)) / n, 0.0), 0.95)
+    lag1 = _lag1(residual)
+    rho_residual = min(max(lag1 + (1 + 3 * max(lag1, 0.0)) / n, 0.0), 0.95)
     se_ar1 = se_ols * math.sqrt((1 + rho_residual) / (1 - rho_residual))
     increments = np.diff(v) - slope * np.diff(t)
     increments = increments - increments.mean()

@@ -72,12 +72,4 @@ def point_cost(params: dict[str, Any], throughput_particle_steps_per_cpu_s: floa
                      slice_width_d=float(params["slice_width_d"]), core_s=float(core_s))
 
 
-def throughput_of_runs(records: list[tuple[int, int, float]]) -> float:
-    """Particle-steps per CPU second of finished runs, each ``(n_particles, steps, cpu_s)``: the total
-    particle-steps over the total CPU seconds."""
-    steps = sum(float(n) * float(s) for n, s, _ in records)
-    seconds = sum(float(c) for _, _, c in records)
-    return steps / seconds
-
-
-__all__ = ["EXPERIMENT_DEPTH_M", "PointCost", "point_cost", "resolved_parameters", "throughput_of_runs"]
+__all__ = ["EXPERIMENT_DEPTH_M", "PointCost", "point_cost", "resolved_parameters"]

@@ -37,7 +37,7 @@ from campaign.plan import PlanSummary, plan_campaign
 from campaign.predict import DEFAULT_MU, MU_MAX, MU_MIN
 from campaign.scene import size_distribution
 from campaign.spec import parse_spec, read_toml
-from studies.knobs import ANALYSIS, DEM, KNOBS, parse_knob
+from studies.knobs import DEM, KNOBS, parse_knob
 
 #: the error in mu_eff a default may make, relative to the most faithful rung of its knob
 DEFAULT_TOLERANCE = 0.05
@@ -191,4 +191,4 @@ def read_request(layout: CampaignLayout) -> LadderRequest:
 
 
 __all__ = ["DEFAULT_REPLICATES", "DEFAULT_TOLERANCE", "LadderRequest", "ladder_document", "make_request",
-           "parse_point", "plan_ladder", "read_request", "ANALYSIS"]
+           "parse_point", "plan_ladder", "read_request"]

@@ -23,6 +23,7 @@ from campaign.parameters import BY_KEY, PRESETS
 from campaign.predict import predict_run
 from campaign.spec import Spec, load_spec
 from campaign.state import DONE, FAILED, read_state
+from campaign.verdict import NOT_AT_REST
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import mu_from_slope
 from postprocess.ladderfigures import plot_ladder
@@ -75,8 +76,6 @@ def _cost(layout: CampaignLayout, run_ids: list[str]) -> tuple[float, str]:
     return (sum(estimated) / len(estimated), "cost estimated (not run)") if estimated else (math.nan, "")
 
 
-#: what a done run's warning says when its bed was not at rest before shaking (campaign.verdict)
-NOT_AT_REST = "not at rest"
 
 
 def _failures(layout: CampaignLayout, run_ids: list[str]) -> tuple[str, int]:

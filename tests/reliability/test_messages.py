@@ -60,7 +60,8 @@ def test_a_missing_liggghts_is_said_once_and_no_run_is_marked_failed(tmp_path, c
 
 def test_a_missing_mpirun_is_named_for_runs_of_several_ranks(tmp_path, capsys, monkeypatch):
     if (os.cpu_count() or 1) < 2:  # CI has 2 cores: there the test must run, never skip
-        (pytest.fail if os.environ.get("CI") == "true" else pytest.skip)("--ranks 2 needs two cores")  # pragma: no cover
+        refuse = pytest.fail if os.environ.get("CI") == "true" else pytest.skip
+        refuse("--ranks 2 needs two cores")  # pragma: no cover
     layout = plan_smoke(tmp_path, [0.39])
     capsys.readouterr()
     monkeypatch.setenv("PATH", bin_with(tmp_path, "stdbuf", "liggghts"))
