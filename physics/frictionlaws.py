@@ -33,6 +33,9 @@ from physics.theory import inertial_number
 __all__ = [
     "MU_0",
     "N_GRAINS",
+    "MU_P_PEAK",
+    "MU_P_CURVATURE",
+    "MU_P_PEAK_INERTIAL_NUMBER",
     "FrictionLaw",
     "ConstantFriction",
     "ExponentialHeightFriction",
@@ -50,6 +53,10 @@ FloatArray = NDArray[np.float64]
 MU_0: float = 0.37
 #: Number of grain diameters over which the friction reaches its deep-layer value, Eq. (9).
 N_GRAINS: float = 7.8
+#: The parabola mu_P(I) = MU_P_PEAK - MU_P_CURVATURE (I - MU_P_PEAK_INERTIAL_NUMBER)^2 fitted to mu_inf in Fig. 3c.
+MU_P_PEAK: float = 0.67
+MU_P_CURVATURE: float = 0.22
+MU_P_PEAK_INERTIAL_NUMBER: float = 1.5
 
 
 def height_factor(height_over_diameter: ArrayLike, n_grains: float = N_GRAINS) -> FloatArray:
@@ -97,8 +104,8 @@ def height_friction(height_m: ArrayLike, mu_inf: ArrayLike, mu_0: float = MU_0, 
     return mu_0 + (mu_inf - mu_0) * zeta
 
 
-def deep_layer_friction(inertial_number_: ArrayLike, peak: float = 0.67, curvature: float = 0.22,
-                        peak_inertial_number: float = 1.5) -> FloatArray:
+def deep_layer_friction(inertial_number_: ArrayLike, peak: float = MU_P_PEAK, curvature: float = MU_P_CURVATURE,
+                        peak_inertial_number: float = MU_P_PEAK_INERTIAL_NUMBER) -> FloatArray:
     """The parabola ``mu_P(I) = 0.67 - 0.22 (I - 1.5)^2`` fitted to ``mu_inf`` in Fig. 3c.
 
     Parameters

@@ -22,6 +22,7 @@ import pandas as pd
 
 from campaign import atomic
 from campaign.layout import CampaignLayout
+from physics.frictionlaws import deep_layer_friction
 from physics.theory import gamma, inertial_number
 from postprocess.lawfit import (LEVEL_MEANING, PAPER, HeightLaw, RunWindows, fit_height_law_across,
                                 independent_windows)
@@ -207,8 +208,7 @@ def law_rows(document: dict[str, Any]) -> list[dict[str, str]]:
     paper_inf = {}
     for entry in document["mu_inf"]:
         i = entry["inertial_number"]
-        paper_inf[entry["condition"]] = PAPER["mu_p_peak"] - PAPER["mu_p_curvature"] * (
-            i - PAPER["mu_p_peak_inertial_number"]) ** 2
+        paper_inf[entry["condition"]] = float(deep_layer_friction(i))
     rows = [{"parameter": "mu_0", "value": shown(document["mu_0"]), "note": document["mu_0"].get("reason", ""),
              "paper": f"{PAPER['mu_0']:g}"},
             {"parameter": "N (grain diameters)", "value": shown(document["n_grains"]),

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from physics.frictionlaws import height_factor
 from postprocess.figures import PAPER_STYLE, label_axes, new_figure, save_figure
 
 FloatArray = NDArray[np.float64]
@@ -107,8 +108,8 @@ def plot_zeta(stem: Path | str, series: Sequence[ZetaSeries], n_grains: float | 
         ax.errorbar(s.height_d, s.zeta, yerr=s.stderr, fmt="o", ms=3, lw=0.6, color=s.colour, label=s.label)
     x = np.linspace(0.0, max(height_d_max, 3 * paper_n_grains), 300)
     if n_grains is not None:
-        ax.plot(x, -np.expm1(-x / n_grains), "k-", lw=1.2, label=f"1 − exp(−H/(N d)), {n_label}")
-    ax.plot(x, -np.expm1(-x / paper_n_grains), color="k", label=f"paper: N = {paper_n_grains:g}", **PAPER_STYLE)
+        ax.plot(x, height_factor(x, n_grains), "k-", lw=1.2, label=f"1 − exp(−H/(N d)), {n_label}")
+    ax.plot(x, height_factor(x, paper_n_grains), color="k", label=f"paper: N = {paper_n_grains:g}", **PAPER_STYLE)
     label_axes(fig, ax, "H/d (–)", "ζ (–)")
     ax.legend(fontsize=6, frameon=False, loc="upper left")
     _note(ax, note)

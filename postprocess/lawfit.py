@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from physics.frictionlaws import MU_0, N_GRAINS
+from physics.frictionlaws import MU_0, MU_P_CURVATURE, MU_P_PEAK, MU_P_PEAK_INERTIAL_NUMBER, N_GRAINS
 from physics.linefit import fit_line
 from physics.theory import dmu_dslope, mu_from_slope
 from postprocess import lawgls
@@ -368,5 +368,5 @@ def _shared(level: str, fit: lawgls.GlsFit, attempts: list[Attempt]) -> tuple[Es
 
 
 #: The paper's values, for reference lines and the comparison.
-PAPER = {"mu_0": MU_0, "n_grains": N_GRAINS, "mu_p_peak": 0.67, "mu_p_curvature": 0.22,
-         "mu_p_peak_inertial_number": 1.5}
+PAPER = {"mu_0": MU_0, "n_grains": N_GRAINS, "mu_p_peak": MU_P_PEAK, "mu_p_curvature": MU_P_CURVATURE,
+         "mu_p_peak_inertial_number": MU_P_PEAK_INERTIAL_NUMBER}

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from physics.frictionlaws import deep_layer_friction
 from postprocess.lawfit import PAPER, Estimate, HeightLaw, left_out, mu_pinned
 
 FloatArray = NDArray[np.float64]
@@ -52,8 +53,8 @@ class DeepParabola:
     basis: str = ""
 
     def __call__(self, inertial_number: FloatArray) -> FloatArray:
-        i = np.asarray(inertial_number, dtype=float)
-        return self.peak.value - self.curvature.value * (i - self.peak_inertial_number.value) ** 2
+        return deep_layer_friction(inertial_number, self.peak.value, self.curvature.value,
+                                   self.peak_inertial_number.value)
 
     @property
     def known(self) -> bool:
