@@ -119,6 +119,17 @@ def column_dtype(column: str) -> type:
     return np.int64 if column in INTEGER_COLUMNS else np.float64
 
 
+def point_columns(points: np.ndarray | None, point_data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The columns of one VTK frame: x y z from the points, then every point array, vectors split
+    (:func:`split_components`); a name met twice keeps its first column."""
+    points = points if points is not None else np.empty((0, 3))
+    columns: dict[str, np.ndarray] = {axis: points[:, k] for k, axis in enumerate(_AXES)}
+    for name, values in point_data.items():
+        for column, part in split_components(name, values).items():
+            columns.setdefault(column, part)
+    return columns
+
+
 def split_components(name: str, values: np.ndarray) -> dict[str, np.ndarray]:
     """One VTK point array as the columns a text dump would hold.
 

@@ -22,13 +22,12 @@ import numpy as np
 
 from campaign.errors import ReadError
 from postprocess.readers import source
-from postprocess.readers.base import (Frame, FrameRef, NotParticlesError, Select, select_all, split_components,
+from postprocess.readers.base import (Frame, FrameRef, NotParticlesError, Select, point_columns, select_all,
                                       step_from_name, table_of)
 from postprocess.readers.legacy_parse import LegacyData, parse_legacy
 from postprocess.readers.vtk_boxes import companion, read_box
 
 FORMAT = "legacy_vtk"
-_AXES = ("x", "y", "z")
 
 
 def first_timestep(path: Path) -> int:
@@ -53,13 +52,7 @@ def _check_particles(legacy: LegacyData, path: Path) -> None:
 
 
 def _arrays(legacy: LegacyData) -> dict[str, np.ndarray]:
-    """The columns of one frame: x y z from the points, then every point array, vectors split."""
-    points = legacy.points if legacy.points is not None else np.empty((0, 3))
-    arrays: dict[str, np.ndarray] = {axis: points[:, k] for k, axis in enumerate(_AXES)}
-    for name, values in legacy.point_data.items():
-        for column, part in split_components(name, values).items():
-            arrays.setdefault(column, part)
-    return arrays
+    return point_columns(legacy.points, legacy.point_data)
 
 
 def _parse(path: Path) -> LegacyData:

@@ -18,13 +18,12 @@ import numpy as np
 
 from campaign.errors import ReadError
 from postprocess.readers import source
-from postprocess.readers.base import (Frame, FrameRef, NotParticlesError, Select, select_all, split_components,
+from postprocess.readers.base import (Frame, FrameRef, NotParticlesError, Select, point_columns, select_all,
                                       step_from_name, table_of)
 from postprocess.readers.vtk_boxes import companion, read_box
 from postprocess.readers.xml_parse import XmlData, parse_xml
 
 FORMAT = "xml_vtk"
-_AXES = ("x", "y", "z")
 
 
 def first_timestep(path: Path) -> int:
@@ -47,12 +46,7 @@ def _check_particles(xml: XmlData, path: Path) -> None:
 
 
 def _arrays(xml: XmlData) -> dict[str, np.ndarray]:
-    points = xml.points if xml.points is not None else np.empty((0, 3))
-    table: dict[str, np.ndarray] = {axis: points[:, k] for k, axis in enumerate(_AXES)}
-    for name, values in xml.point_data.items():
-        for column, part in split_components(name, values).items():
-            table.setdefault(column, part)
-    return table
+    return point_columns(xml.points, xml.point_data)
 
 
 def _frame(ref: FrameRef, data: bytes, columns: list[str] | None) -> tuple[FrameRef, Frame]:
