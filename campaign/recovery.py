@@ -14,7 +14,7 @@ from campaign.errors import LayoutError
 from campaign.layout import RunPaths
 from campaign.progress import ThermoTail
 from campaign.state import DAMAGED, DONE, PLANNED, RunState, has_outputs
-from campaign.verdict import judge
+from campaign.verdict import RunScales, judge
 
 
 def rerun_hint(paths: RunPaths) -> str:
@@ -23,16 +23,19 @@ def rerun_hint(paths: RunPaths) -> str:
     return f"`campaign run {campaign_dir} --rerun {paths.run_id}` discards its outputs and runs it again"
 
 
-def _planned_numbers(paths: RunPaths) -> tuple[int | None, int | None]:
+def _planned_numbers(paths: RunPaths) -> tuple[int | None, int | None, RunScales | None]:
+    """run.json's planned steps and grains, and the scales the energy checks need (None where unreadable)."""
     try:
-        derived = paths.read_run_json().get("derived")
+        record = paths.read_run_json()
     except LayoutError:
-        return None, None
+        return None, None, None
+    derived = record.get("derived")
     if not isinstance(derived, dict):
-        return None, None
+        return None, None, None
     n_steps, n_particles = derived.get("n_steps"), derived.get("n_particles")
     return (n_steps if isinstance(n_steps, int) and not isinstance(n_steps, bool) else None,
-            n_particles if isinstance(n_particles, int) and not isinstance(n_particles, bool) else None)
+            n_particles if isinstance(n_particles, int) and not isinstance(n_particles, bool) else None,
+            RunScales.from_run_json(record))
 
 
 def rebuild_state(paths: RunPaths, why: str) -> RunState:
@@ -49,15 +52,17 @@ def rebuild_state(paths: RunPaths, why: str) -> RunState:
     tail = ThermoTail(paths.screen)
     while tail.poll():
         pass
-    n_steps, n_particles = _planned_numbers(paths)
+    n_steps, n_particles, scales = _planned_numbers(paths)
     dumps = paths.dump_files() if paths.dumps.is_dir() else []
     found = (f"{paths.screen.name} shows step {tail.step} of {n_steps}" if tail.step is not None
              else f"no {paths.screen.name} with thermo output")
     if n_steps is not None and tail.step is not None and dumps:
-        verdict = judge(exit_code=0, tail=tail, n_steps=n_steps, grains_expected=n_particles)
+        # judged as the runner judges a run that just ended, the energy checks included (energy_blowup)
+        verdict = judge(exit_code=0, tail=tail, n_steps=n_steps, grains_expected=n_particles, scales=scales)
         if verdict.state == DONE:
             return RunState(run_id=paths.run_id, state=DONE, steps=tail.loop_steps, grains_end=tail.grains_end,
                             grains_expected=n_particles, rebuilt=why,
+                            warnings=list(tail.warnings) + list(verdict.warnings) or None,
                             reason=f"rebuilt from {paths.screen.name} (all {n_steps} steps, no error) and "
                                    f"{len(dumps)} dump files, as {why}")
         found = f"{found}, which is not a finished run ({verdict.reason})"

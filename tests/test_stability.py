@@ -195,3 +195,30 @@ def test_a_layer_one_or_two_grains_deep_gets_no_friction():
     assert "the layer is 1.50 d thick where the fit starts (below 2 d)" in analyse_spreading(
         t, width, np.full(t.size, 1.5 * d), np.zeros(t.size), section_m2, amplitude_m, frequency_hz,
         grain_diameter_m=d).reason
+
+
+def test_a_rebuilt_state_is_judged_with_the_energy_checks_too(tmp_path):
+    # A done run whose state.json is damaged is judged again from its screen output (campaign.recovery): a
+    # blow-up that the runner would have failed as energy_blowup must not come back as done
+    import json
+
+    from campaign.layout import CampaignLayout
+    from campaign.recovery import rebuild_state
+    from campaign.state import DAMAGED
+
+    paths = CampaignLayout(tmp_path).run("r")
+    paths.dumps.mkdir(parents=True)
+    (paths.dumps / "dump.2000.txt").write_text("ITEM: TIMESTEP\n2000\n")
+    mass, d, a, omega = 1e-6, 3e-4, 3.9e-4, 175.9
+    paths.run_json.write_text(json.dumps({
+        "si": {"grain_diameter_m": d, "amplitude_m": a},
+        "derived": {"n_steps": 2000, "n_particles": 372, "insert_mass_kg": mass, "timestep_s": 1e-6,
+                    "rayleigh_time_s": 2e-6, "shake_start_step": 1000, "omega_rad_s": omega}}))
+    drive = 0.5 * mass * (a * omega) ** 2
+    for peak, expected in ((2 * SHAKING_KINETIC_ENERGY_LIMIT * drive, DAMAGED), (1.2 * drive, DONE)):
+        paths.screen.write_text("Step Atoms KinEng\n1000 372 1e-20\n1500 372 1e-9\n"
+                                f"2000 372 {peak:g}\nLoop time of 1 on 1 procs for 2000 steps with 372 atoms\n")
+        state = rebuild_state(paths, "state.json is damaged")
+        assert state.state == expected, state.reason
+        if expected == DAMAGED:
+            assert "energy blow-up" in state.reason
