@@ -209,7 +209,7 @@ def analyse_measured(table: pd.DataFrame, amplitude_m: float, frequency_hz: floa
                                series.section_m2, amplitude_m, frequency_hz, width_fit_m=series.width_fit_m)
     section = result.section_m2
     held = fit_height_law(result.local.height_m, result.local.mu, grain_diameter_m)
-    fitted = series.t_s >= result.transient_end_s if math.isfinite(result.transient_end_s) else series.t_s < 0
+    fitted = result.in_fit
     windows = independent_windows(series.t_s[fitted], series.width_fit_m[fitted], series.height_m[fitted], section,
                                   amplitude_m, frequency_hz)
     law = fit_height_law_across([RunWindows("profiles", "profiles", grain_diameter_m, windows)])

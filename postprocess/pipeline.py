@@ -143,10 +143,7 @@ def analyse_run(table: FrameTable, si: dict[str, Any], transient_tolerance: floa
                                frames_per_period=int(si.get("frames_per_period", 1)), noise="integrated",
                                tolerance=transient_tolerance, fit_window=fit_window,
                                grain_diameter_m=float(si["grain_diameter_m"]))
-    start = result.transient_end_s
-    frames["in_fit"] = frames["t_s"] >= start if math.isfinite(start) else False
-    if math.isfinite(start) and fit_window < 1.0 and result.n_frames_fitted:
-        frames["in_fit"] &= frames.index.isin(frames.index[frames["in_fit"]][:result.n_frames_fitted])
+    frames["in_fit"] = result.in_fit
     return result, frames
 
 
@@ -431,14 +428,13 @@ def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, ou
     check_magnitudes(table, grain_diameter_m, Path(csv_path))
     measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
     series, result = measured.series, measured.spreading
-    start = result.transient_end_s
     frames = pd.DataFrame({
         "t_s": series.t_s, "width_m": series.width_fit_m, "width_fit_m": series.width_fit_m,
         "height_m": series.height_m, "section_m2": series.section_m2, "residual_rms": series.residual_rms,
         "residual_centre": [f.residual_centre for f in series.fits],
         "residual_edge": [f.residual_edge for f in series.fits], "shape_deviation": series.shape_deviation,
         "profile_deviation": series.profile_deviation,
-        "in_fit": series.t_s >= start if math.isfinite(start) else np.zeros(series.t_s.size, bool)})
+        "in_fit": result.in_fit})
     out = Path(out)
     write_spreading_outputs(out, frames, result)
     fitted = frames[frames["in_fit"]]

@@ -177,6 +177,8 @@ class SpreadingResult:
     mu_drift: float = math.nan
     mu_drift_stderr: float = math.nan
     systematics: Systematics = field(default_factory=Systematics)
+    #: which of the frames given the line was fitted to (after the transient, within the fit window, finite)
+    in_fit: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def w3_slope_m3_s(self) -> float:
@@ -185,11 +187,6 @@ class SpreadingResult:
     @property
     def w3_slope_stderr(self) -> float:
         return self.line.slope_stderr
-
-    @property
-    def fitted(self) -> bool:
-        """Whether frames past the transient were fitted (the fitted frames are ``t >= transient_end_s``)."""
-        return math.isfinite(self.transient_end_s)
 
 
 def relative_drift(series: ArrayLike) -> float:
@@ -385,7 +382,7 @@ def analyse_spreading(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike, p
                            volume_drift=volume_drift, packing_drift=packing_drift,
                            profile_deviation=float(np.nanmedian(deviation)) if np.isfinite(deviation).any()
                            else math.nan, change=change, mu_drift=drift, mu_drift_stderr=drift_err,
-                           systematics=systematics)
+                           systematics=systematics, in_fit=used)
 
 
 def _mu_drift(change: SlopeChange, sections: FloatArray, frequency_hz: float,

@@ -252,3 +252,17 @@ def test_classify_order_and_flags():
 
 def test_mu_from_the_slope_round_trips():
     assert float(mu_from_slope(slope_from_mu(0.5, S, F, A), S, F, A)) == pytest.approx(0.5)
+
+
+def test_in_fit_names_the_frames_the_line_was_fitted_to():
+    # a frame with no width after the transient is not fitted: in_fit says so (callers once rebuilt the mask
+    # from transient_end_s and counted it in), and a fit window keeps the first share of the frames after it
+    t, width = _series(lambda x: 0.6)
+    width[40] = np.nan
+    for window in (1.0, 0.5):
+        result = analyse_spreading(t, width, 1.5 * S / width, np.zeros(t.size), S, A, F, fit_window=window)
+        assert result.in_fit.shape == t.shape and not result.in_fit[40]
+        assert int(result.in_fit.sum()) == result.n_frames_fitted
+        assert t[result.in_fit].min() == result.transient_end_s
+    whole = analyse_spreading(t, width, 1.5 * S / width, np.zeros(t.size), S, A, F)
+    assert result.n_frames_fitted < whole.n_frames_fitted
