@@ -33,11 +33,11 @@ import pandas as pd
 
 from campaign import shell
 from campaign.layout import CampaignLayout
-from campaign.plan import build_runs, manifest_text, plan_campaign
-from campaign.predict import predict_run
-from campaign.runner import wait_with_cpu_time
+from campaign.planning.plan import build_runs, manifest_text, plan_campaign
+from campaign.planning.predict import predict_run
+from campaign.running.runner import wait_with_cpu_time
 from campaign.shell import liggghts_version
-from campaign.spec import load_spec
+from campaign.planning.spec import load_spec
 from postprocess.dumps import iter_frames
 from postprocess.pipeline import process_run
 from postprocess.report import run_artifacts

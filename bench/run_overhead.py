@@ -7,7 +7,7 @@ temporary folder, then alternates, ``--repeats`` times each:
 
 - the baseline: ``liggghts -in in.liggghts -log log.liggghts > screen.txt`` in the run folder;
 - ``campaign run DIR`` (a new Python process: imports, claim under the lock, stdbuf, screen tail,
-  state.json, calibration.json), after removing the state file so the run is planned again.
+  state.json, throughput.json), after removing the state file so the run is planned again.
 
 Only ratios are printed as results (the machine is shared; absolute times vary run to run). Besides
 wall time, the ratio of CPU seconds (this process's children: LIGGGHTS, and the runner with its
@@ -26,7 +26,7 @@ from pathlib import Path
 
 from campaign import shell
 from campaign.layout import CampaignLayout
-from campaign.plan import plan_campaign
+from campaign.planning.plan import plan_campaign
 
 GRIDS = {"demo": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [24]\n",
          "smoke": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n"}
@@ -60,7 +60,7 @@ def time_direct(layout: CampaignLayout, run_id: str) -> float:
 def time_campaign_run(layout: CampaignLayout, run_id: str) -> float:
     layout.run(run_id).state.unlink(missing_ok=True)
     t0 = time.perf_counter()
-    done = shell.run([sys.executable, "-m", "campaign.cli", "run", str(layout.root)])
+    done = shell.run([sys.executable, "-m", "cli.campaign", "run", str(layout.root)])
     elapsed = time.perf_counter() - t0
     if done.returncode != 0:
         sys.exit(f"campaign run exited with {done.returncode}: {done.stdout}{done.stderr}")

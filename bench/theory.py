@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from campaign.predict import predict_box_release
+from campaign.planning.predict import predict_box_release
 from physics.continuum import SpreadingPrediction
 from physics.slider import measure_beta
 from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, beta

@@ -1,6 +1,6 @@
 """How a command line ends: an exit code, and one line on stderr for an error that reaches it.
 
-Both command lines (``campaign/cli.py``, ``postprocess/cli.py``) end through :func:`exit_with`:
+Both command lines (``cli/campaign/``, ``cli/postprocess/``) end through :func:`exit_with`:
 1 when a run or a backend failed (:class:`~campaign.errors.RunError`), 2 for bad input (any other
 :class:`~campaign.errors.CampaignError`, or a path that cannot be used); a reader that closes the
 pipe (``campaign status DIR | head``) ends the command quietly with 0.

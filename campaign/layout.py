@@ -6,7 +6,7 @@
       spec.toml            the resolved spec (every default filled in)
       manifest.csv         one row per planned run (SI units)
       plan.json            provenance of the plan: spec hash, package and template versions
-      calibration.json     measured throughput, written after runs finish (optional)
+      throughput.json     measured throughput, written after runs finish (optional)
       scheduler.json       array job ids submitted for this campaign (optional)
       prediction.csv       continuum-model W^3 slope and required shaking per run (campaign predict)
       predictions/<run_id>.csv   continuum-model W(t), H(t) of each run
@@ -57,7 +57,7 @@ from campaign.errors import LayoutError
 SPEC = "spec.toml"
 MANIFEST = "manifest.csv"
 PLAN = "plan.json"
-CALIBRATION = "calibration.json"
+THROUGHPUT = "throughput.json"
 SCHEDULER = "scheduler.json"
 PREDICTION = "prediction.csv"
 PREDICTIONS = "predictions"
@@ -79,7 +79,7 @@ STATE = "state.json"
 SCREEN = "screen.txt"
 LOG = "log.liggghts"
 DUMPS = "dumps"
-#: What a run id is made of: it names a folder in runs/ (campaign.plan.make_run_id writes such ids)
+#: What a run id is made of: it names a folder in runs/ (campaign.planning.plan.make_run_id writes such ids)
 RUN_ID = re.compile(r"[A-Za-z0-9_.+\-]{1,200}")
 #: The floor's force on the layer and the layer's velocity while it shakes (fix ave/time; docs/run-json.md).
 BASAL = "basal.txt"
@@ -249,8 +249,8 @@ class CampaignLayout:
         return self.root / PLAN
 
     @property
-    def calibration(self) -> Path:
-        return self.root / CALIBRATION
+    def throughput(self) -> Path:
+        return self.root / THROUGHPUT
 
     @property
     def scheduler(self) -> Path:

@@ -47,7 +47,7 @@ from physics.theory import spreading_coefficient_m_s
 __all__ = [
     "SpreadingPrediction", "rectangle_profile", "roof_profile", "measured_profile", "stable_time_step_s",
     "self_similar_time_s", "spread", "StepLimitError", "transient_time_s", "RECTANGLE_TRANSIENT_TAU",
-    "ROOF_TRANSIENT_TAU",
+    "ROOF_TRANSIENT_TAU", "MEASURING_WINDOW_PERIODS", "box_release_transient_s", "required_shake_time_s",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -330,4 +330,64 @@ def transient_time_s(prediction: SpreadingPrediction, tolerance: float = 0.05) -
 RECTANGLE_TRANSIENT_TAU: float = 1.4
 #: The same for a triangular roof of base width ``L``: 0.34, 0.38, 0.41, 0.41.
 ROOF_TRANSIENT_TAU: float = 0.4
+#: The W^3 slope is fitted over at least this many vibration periods after the transient.
+MEASURING_WINDOW_PERIODS = 10
 
+
+def box_release_transient_s(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
+                            mu: float, g: float = 9.81) -> float:
+    """How long the initial transient of a layer released from a box lasts (s).
+
+    ``1.4 tau``, ``tau = L^3/(72 S U)``: after it the profile stays within 5% of the parabola.
+
+    Parameters
+    ----------
+    amplitude_m, frequency_hz : float
+        Tray amplitude ``a`` (m) and frequency ``f`` (Hz).
+    section_m2 : float
+        Cross-section ``S`` (m^2).
+    box_width_m : float
+        Box width ``L`` (m).
+    mu : float
+        Assumed basal friction (dimensionless).
+    g : float
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    float
+        The transient (s); inf if the layer does not spread (``mu >= Gamma``).
+    """
+    u = float(spreading_coefficient_m_s(mu, amplitude_m, frequency_hz, g))
+    return RECTANGLE_TRANSIENT_TAU * self_similar_time_s(section_m2, box_width_m, u)
+
+
+def required_shake_time_s(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
+                          mu: float) -> float:
+    """Shaking needed to leave the initial transient and then fit the W^3 slope (s).
+
+    ``1.4 tau + max(tau, 10 / f)`` with ``tau = L^3/(72 S U)`` and ``U = a omega beta(Gamma/mu)/(2 mu)``.
+
+    Parameters
+    ----------
+    amplitude_m : float
+        Tray amplitude ``a`` (m).
+    frequency_hz : float
+        Vibration frequency ``f`` (Hz).
+    section_m2 : float
+        Cross-section ``S`` of the layer (m^2).
+    box_width_m : float
+        Width ``L`` of the confining box along the vibration (m).
+    mu : float
+        Assumed basal friction (dimensionless).
+
+    Returns
+    -------
+    float
+        The shaking time (s); inf if ``mu >= Gamma`` (the layer does not spread at all).
+    """
+    transient = box_release_transient_s(amplitude_m, frequency_hz, section_m2, box_width_m, mu)
+    if math.isinf(transient):
+        return math.inf
+    tau = transient / RECTANGLE_TRANSIENT_TAU
+    return transient + max(tau, MEASURING_WINDOW_PERIODS / frequency_hz)

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from physics.frictionlaws import deep_layer_friction
-from postprocess.lawfit import PAPER
+from postprocess.law.height import PAPER
 from postprocess.spreading import USABLE_FLAGS
 
 #: Agreement within this many standard errors.

@@ -12,7 +12,7 @@ droplet, which the second moment would weigh with ``x^2``.
 Then the spreading law (:mod:`postprocess.spreading`) and two fits of the local ``mu(H)`` to the
 paper's Eq. (9), ``mu = mu_inf + (mu_0 - mu_inf) exp(-H/(N d))``: ``height_law`` with the paper's
 ``mu_0`` and ``N`` held (:func:`physics.frictionlaws.fit_height_law`), and ``law``, the campaign
-fit of :mod:`postprocess.lawfit` on independent windows of this one series, which frees ``mu_0`` and
+fit of :mod:`postprocess.law.height` on independent windows of this one series, which frees ``mu_0`` and
 ``N`` only where the profiles pin them and says why not otherwise.
 """
 from __future__ import annotations
@@ -20,15 +20,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from campaign import atomic
 from campaign.errors import ReadError
+from campaign.layout import ResultPaths
 from physics.frictionlaws import HeightLawFit, fit_height_law
 from physics.measures import (ParabolaFit, fit_parabola, parabola_deviation, profile_moments, shape_deviation,
                               width_from_variance)
-from postprocess.lawfit import HeightLaw, RunWindows, fit_height_law_across, independent_windows
+from postprocess.law.height import HeightLaw, RunWindows, fit_height_law_across, independent_windows
+from physics.theory import gamma, inertial_number
+from postprocess.pipeline import (ANALYSIS_VERSION, jsonable, finite_median, check_profile_options, line_details,
+                                  result_columns, write_spreading_outputs)
 from postprocess.spreading import SpreadingResult, analyse_spreading
 
 COLUMNS = ("t_s", "x_m", "h_m")
@@ -223,3 +229,35 @@ def law_summary(law: HeightLaw) -> dict:
             "trend": {"d_mu_d_height_d": law.trend.as_dict(), "verdict": law.trend_verdict},
             "attempts": [{"level": a.level, "accepted": a.accepted, "reason": a.reason} for a in law.attempts],
             "height_span_d": list(law.height_span_d)}
+
+
+def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,
+                     grain_diameter_m: float = 300e-6) -> dict[str, Any]:
+    """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
+    check_profile_options(amplitude_m, frequency_hz, grain_diameter_m)
+    table = read_profiles_csv(csv_path)
+    check_magnitudes(table, grain_diameter_m, Path(csv_path))
+    measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
+    series, result = measured.series, measured.spreading
+    frames = pd.DataFrame({
+        "t_s": series.t_s, "width_m": series.width_fit_m, "width_fit_m": series.width_fit_m,
+        "height_m": series.height_m, "section_m2": series.section_m2, "residual_rms": series.residual_rms,
+        "residual_centre": [f.residual_centre for f in series.fits],
+        "residual_edge": [f.residual_edge for f in series.fits], "shape_deviation": series.shape_deviation,
+        "profile_deviation": series.profile_deviation,
+        "in_fit": result.in_fit})
+    out = Path(out)
+    write_spreading_outputs(out, frames, result)
+    fitted = frames[frames["in_fit"]]
+    summary = {"source": str(csv_path), "amplitude_m": amplitude_m, "frequency_hz": frequency_hz,
+               "grain_diameter_m": grain_diameter_m, "gamma": float(gamma(amplitude_m, frequency_hz)),
+               "inertial_number": float(inertial_number(amplitude_m, frequency_hz, grain_diameter_m))}
+    summary.update(result_columns(result))
+    summary.update(line_details(result))
+    summary.update({"residual_centre": finite_median(fitted["residual_centre"]) if len(fitted) else math.nan,
+                    "residual_edge": finite_median(fitted["residual_edge"]) if len(fitted) else math.nan,
+                    "height_law": measured.height_law.as_dict(), "law": law_summary(measured.law),
+                    "analysis_version": ANALYSIS_VERSION})
+    summary = jsonable(summary)
+    atomic.write_json(ResultPaths(out).summary, summary)
+    return summary

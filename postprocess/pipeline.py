@@ -1,6 +1,6 @@
 """``postprocess DIR``: from a campaign's dumps to per-run spreading laws, a table of mu_eff and of points.
 
-For every run whose state is ``done`` (``campaign.state``; with ``include_unfinished`` any run with
+For every run whose state is ``done`` (``campaign.running.state``; with ``include_unfinished`` any run with
 dumps), in manifest order:
 
 1. per-frame measures (:func:`postprocess.frames.measure_frames`): W from the grains, h(x) and the
@@ -39,8 +39,9 @@ import pandas as pd
 from campaign import atomic
 from campaign.errors import LayoutError, ReadError, SpecError
 from campaign.layout import CampaignLayout, ResultPaths, RunPaths
-from campaign.parameters import BY_KEY
-from campaign.state import DAMAGED, DONE, read_state
+from campaign.planning.parameters import BY_KEY
+from campaign.running.state import DAMAGED, DONE
+from campaign.running.recovery import read_state
 from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
@@ -64,7 +65,7 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
 RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
 
 Progress = Callable[[str], None]
-#: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.parameters.
+#: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.planning.parameters.
 PROFILE_OPTIONS = (("--amplitude-mm", "amplitude_mm"), ("--frequency-hz", "frequency_hz"),
                    ("--grain-diameter-um", "grain_diameter_um"))
 
@@ -127,7 +128,8 @@ def options_variant(bin_width_d: float, every: int, transient_tolerance: float =
     return "_".join(parts) or None
 
 
-def _median(values: pd.Series) -> float:
+def finite_median(values: pd.Series) -> float:
+    """The median of the finite values (NaN when there are none)."""
     finite = values[np.isfinite(values)]
     return float(finite.median()) if len(finite) else math.nan
 
@@ -173,13 +175,13 @@ def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: Spreadin
            "grain_diameter_m": d, "planned_section_m2": float(si.get("section_m2", math.nan))}
     row.update(result_columns(result))
     row.update({
-        "packing_fraction": _median(fitted["packing_fraction"]) if len(fitted) else math.nan,
+        "packing_fraction": finite_median(fitted["packing_fraction"]) if len(fitted) else math.nan,
         "packing_fraction_start": float(frames["packing_fraction"].iloc[0]) if len(frames) else math.nan,
         "packing_source": table.packing_source(frames["in_fit"]) if len(frames) else "",
-        "residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
-        "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
+        "residual_centre": finite_median(fitted["residual_centre"]) if len(fitted) else math.nan,
+        "residual_edge": finite_median(fitted["residual_edge"]) if len(fitted) else math.nan,
         "volume_drift": result.volume_drift, "packing_drift": result.packing_drift,
-        "section_fit_ratio": _median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
+        "section_fit_ratio": finite_median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
         "height_start_m": float(fitted["height_m"].iloc[0]) if len(fitted) else math.nan,
         "height_end_m": float(fitted["height_m"].iloc[-1]) if len(fitted) else math.nan})
     return row
@@ -205,15 +207,16 @@ def line_details(result: SpreadingResult) -> dict[str, Any]:
             "w3_slope_change_stderr": change.stderr_difference, "w0_m": result.w0_m}
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers and NaN or infinity as None, for JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, (np.floating, np.integer)):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     return value
 
 
@@ -300,8 +303,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
         table = measure_frames(files, si, derived, bin_width_d, every, progress)
     except ReadError as exc:
         row = _failed_row(run_id, si, "damaged_dump" if isinstance(exc, DamagedDump) else "read_error", str(exc))
-        atomic.write_json(summary_path, _jsonable({"row": row, "fingerprint": fingerprint}))
-        return _jsonable(row), True
+        atomic.write_json(summary_path, jsonable({"row": row, "fingerprint": fingerprint}))
+        return jsonable(row), True
     except DomainError as exc:  # physics refuses the options for these grains (a bin narrower than a grain)
         raise SpecError(str(exc)) from exc
     result, frames = analyse_run(table, si, transient_tolerance, fit_window)
@@ -320,8 +323,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
                     "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
                     "transient_tolerance": transient_tolerance, "fit_window": fit_window,
                     "analysis_version": ANALYSIS_VERSION})
-    atomic.write_json(summary_path, _jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
-    return _jsonable(row), True
+    atomic.write_json(summary_path, jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
+    return jsonable(row), True
 
 
 @dataclass
@@ -416,37 +419,3 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     if progress is not None and skipped:
         progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
     return CampaignResult(table, processed, reused, skipped, table_path, variant)
-
-
-def process_profiles(csv_path: Path, amplitude_m: float, frequency_hz: float, out: Path,
-                     grain_diameter_m: float = 300e-6) -> dict[str, Any]:
-    """``postprocess profiles``: measured profiles to spreading.csv, local_friction.csv and summary.json."""
-    from postprocess.measured import analyse_measured, check_magnitudes, law_summary, read_profiles_csv
-
-    check_profile_options(amplitude_m, frequency_hz, grain_diameter_m)
-    table = read_profiles_csv(csv_path)
-    check_magnitudes(table, grain_diameter_m, Path(csv_path))
-    measured = analyse_measured(table, amplitude_m, frequency_hz, grain_diameter_m)
-    series, result = measured.series, measured.spreading
-    frames = pd.DataFrame({
-        "t_s": series.t_s, "width_m": series.width_fit_m, "width_fit_m": series.width_fit_m,
-        "height_m": series.height_m, "section_m2": series.section_m2, "residual_rms": series.residual_rms,
-        "residual_centre": [f.residual_centre for f in series.fits],
-        "residual_edge": [f.residual_edge for f in series.fits], "shape_deviation": series.shape_deviation,
-        "profile_deviation": series.profile_deviation,
-        "in_fit": result.in_fit})
-    out = Path(out)
-    write_spreading_outputs(out, frames, result)
-    fitted = frames[frames["in_fit"]]
-    summary = {"source": str(csv_path), "amplitude_m": amplitude_m, "frequency_hz": frequency_hz,
-               "grain_diameter_m": grain_diameter_m, "gamma": float(gamma(amplitude_m, frequency_hz)),
-               "inertial_number": float(inertial_number(amplitude_m, frequency_hz, grain_diameter_m))}
-    summary.update(result_columns(result))
-    summary.update(line_details(result))
-    summary.update({"residual_centre": _median(fitted["residual_centre"]) if len(fitted) else math.nan,
-                    "residual_edge": _median(fitted["residual_edge"]) if len(fitted) else math.nan,
-                    "height_law": measured.height_law.as_dict(), "law": law_summary(measured.law),
-                    "analysis_version": ANALYSIS_VERSION})
-    summary = _jsonable(summary)
-    atomic.write_json(ResultPaths(out).summary, summary)
-    return summary

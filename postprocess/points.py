@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from campaign.parameters import PARAMETERS
+from campaign.planning.parameters import PARAMETERS
 from postprocess.spreading import USABLE_FLAGS
 
 #: The run parameters (SI names) that make a point: all that enter the run id, except the seed.

@@ -1,7 +1,7 @@
 """``results/report.html``: one page with the campaign's results, and the step that makes everything it shows.
 
 :func:`build_results` runs after :func:`postprocess.pipeline.process_campaign`: the friction law
-(:mod:`postprocess.frictionlaw`), the paper's figures (:mod:`postprocess.campaignfigures`), per run
+(:mod:`postprocess.law.campaign_law`), the paper's figures (:mod:`postprocess.figures.paper`), per run
 the ParaView series, the Parquet h(x, t) and the 3D snapshots (:mod:`postprocess.paraview`,
 :mod:`postprocess.snapshots`; the snapshots can be skipped), then the page (:func:`report_html`):
 
@@ -31,11 +31,11 @@ import pandas as pd
 from campaign import atomic
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
-from campaign.parameters import PARAMETERS
-from campaign.state import read_state
-from postprocess.campaignfigures import CAPTIONS, FIGURES, draw_figures
+from campaign.planning.parameters import PARAMETERS
+from campaign.running.recovery import read_state
+from postprocess.figures.paper import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
-from postprocess.frictionlaw import campaign_law, law_rows, write_law
+from postprocess.law.campaign_law import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
 from postprocess.pipeline import read_run_record
 from postprocess.spreading import USABLE_FLAGS

@@ -4,7 +4,7 @@ The experiment's layer is poured in a box 40 mm long (x) and ``L_y = 150 mm`` de
 "lateral dimension"). A production run simulates a periodic slice ``slice_width_d`` grain diameters deep
 of it; its cost grows with the grains, so with the slice. This module plans the scene of the
 ``production`` preset at one point with the slice widened to the full depth (the planner's own
-:func:`campaign.scene.build_scene`: grains, steps) and divides its particle-steps by a throughput
+:func:`campaign.planning.scene.build_scene`: grains, steps) and divides its particle-steps by a throughput
 measured in particle-steps per CPU second (``cpu_s`` of finished runs, docs/fidelity.md).
 """
 from __future__ import annotations
@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from campaign.scene import build_scene
-from campaign.spec import parse_spec
+from campaign.planning.scene import build_scene
+from campaign.planning.spec import parse_spec
 
 #: the experiment's lateral depth L_y of the layer (m): "L_y = 150 mm in the lateral dimension" (the paper)
 EXPERIMENT_DEPTH_M = 0.150

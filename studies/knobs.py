@@ -2,8 +2,8 @@
 
 Three kinds:
 
-* **DEM knobs** are spec keys (:mod:`campaign.parameters`). Each value is a rung of its own runs,
-  planned as a ``[ladder]`` table of the spec (:mod:`campaign.spec`), so their run ids name the rung.
+* **DEM knobs** are spec keys (:mod:`campaign.planning.parameters`). Each value is a rung of its own runs,
+  planned as a ``[ladder]`` table of the spec (:mod:`campaign.planning.spec`), so their run ids name the rung.
 * **Analysis knobs** are options of ``postprocess``: they re-analyse the base rung's runs, start no DEM
   run and never enter a run id; their results go to ``results/variants/<options>/``.
 * **The model knob** ``model`` has two rungs: ``continuum`` (the PDE of Eq. (5), milliseconds, but it
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from campaign.errors import SpecError
-from campaign.parameters import BY_KEY
-from campaign.spec import check_value
+from campaign.planning.parameters import BY_KEY
+from campaign.planning.spec import check_value
 
 DEM, ANALYSIS, MODEL = "dem", "analysis", "model"
 MODEL_KNOB = "model"

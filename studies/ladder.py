@@ -10,8 +10,8 @@
    ``campaign status`` and ``postprocess`` work on it as on any other. ``DIR/ladder.json`` records the
    analysis knobs, the continuum model's friction and the tolerance. ``--plan-only`` stops here (for a
    cluster: ``campaign submit DIR``, then ``campaign ladder`` again with the same arguments).
-2. **Run** the runs that are not done, on this machine (:func:`campaign.pool.run_campaign`).
-3. **Analyse** (:func:`studies.rungs.analyse_ladder`): postprocess every done run, each analysis knob's
+2. **Run** the runs that are not done, on this machine (:func:`campaign.running.pool.run_campaign`).
+3. **Analyse** (:func:`studies.ladder_analysis.analyse_ladder`): postprocess every done run, each analysis knob's
    value re-analysing the base rung's runs; the continuum model at the point; one row per rung in
    ``DIR/ladder.csv``, and the chart ``DIR/ladder.png``.
 
@@ -32,11 +32,11 @@ import tomli_w
 from campaign import atomic
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
-from campaign.parameters import BY_KEY
-from campaign.plan import PlanSummary, plan_campaign
-from campaign.predict import DEFAULT_MU, MU_MAX, MU_MIN
-from campaign.scene import size_distribution
-from campaign.spec import parse_spec, read_toml
+from campaign.planning.parameters import BY_KEY
+from campaign.planning.plan import PlanSummary, plan_campaign
+from campaign.planning.predict import DEFAULT_MU, MU_MAX, MU_MIN
+from campaign.planning.scene import size_distribution
+from campaign.planning.spec import parse_spec, read_toml
 from studies.knobs import DEM, KNOBS, parse_knob
 
 #: the error in mu_eff a default may make, relative to the most faithful rung of its knob
@@ -85,7 +85,7 @@ def parse_point(text: str) -> tuple[float, float, float]:
             value = float(word)
         except ValueError:
             raise SpecError(f"--point {text!r}: {word!r} is not a number ({key})") from None
-        from campaign.spec import check_value
+        from campaign.planning.spec import check_value
         values.append(check_value(BY_KEY[key], value, f"--point {key}"))
     return values[0], values[1], values[2]
 

@@ -19,14 +19,15 @@ import pandas as pd
 from campaign import atomic
 from campaign.errors import CampaignError, SpecError
 from campaign.layout import CampaignLayout
-from campaign.parameters import BY_KEY, PRESETS
-from campaign.predict import predict_run
-from campaign.spec import Spec, load_spec
-from campaign.state import DONE, FAILED, read_state
-from campaign.verdict import NOT_AT_REST
+from campaign.planning.parameters import BY_KEY, PRESETS
+from campaign.planning.predict import predict_run
+from campaign.planning.spec import Spec, load_spec
+from campaign.running.state import DONE, FAILED
+from campaign.running.recovery import read_state
+from campaign.running.verdict import NOT_AT_REST
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import mu_from_slope
-from postprocess.ladderfigures import plot_ladder
+from studies.ladder_chart import plot_ladder
 from postprocess.pipeline import process_campaign
 from postprocess.spreading import TRANSIENT_TOLERANCE
 from studies.knobs import ANALYSIS, CONTINUUM, DEM, DEM_MODEL, KNOBS, MODEL, MODEL_KNOB

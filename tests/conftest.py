@@ -2,7 +2,7 @@
 
 ``smoke_campaign`` plans a short smoke campaign with the real planner; ``finished_campaign`` is one
 such campaign run once per session (2 jobs, one deck with an unknown command, one with a timestep
-20x too large), shared by the runner, status and calibration tests that only read it. ``frames_campaign`` is
+20x too large), shared by the runner, status and throughput tests that only read it. ``frames_campaign`` is
 three seeds of one smoke point in each frame, run once per session for the frame and basal-force tests.
 """
 from __future__ import annotations
@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.layout import CampaignLayout
-from campaign.runner import stop_orphan
-from campaign.state import read_state
+from campaign.running.runner import stop_orphan
+from campaign.running.recovery import read_state
 from specs import write_spec
 from slurm_fixture import slurm_cluster  # noqa: F401  (the session's one-node SLURM for @pytest.mark.slurm)
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from physics.frictionlaws import height_friction
 from physics.theory import inertial_number, slope_from_mu
-from postprocess.lawfit import RunWindows, independent_windows
+from postprocess.law.height import RunWindows, independent_windows
 
 D = 300e-6
 

@@ -21,8 +21,8 @@ from campaign.layout import CampaignLayout
 from lawsynth import D, Truth, frames
 from physics.linefit import fit_line
 from physics.theory import gamma, inertial_number, mu_from_slope
-from postprocess.campaignfigures import FIGURES, draw_figures
-from postprocess.frictionlaw import campaign_law, law_rows, write_law
+from postprocess.figures.paper import FIGURES, draw_figures
+from postprocess.law.campaign_law import campaign_law, law_rows, write_law
 
 GOLDEN = Path(__file__).parent / "golden" / "results" / "friction_law.json"
 TRUTH = Truth()
@@ -169,7 +169,7 @@ def test_the_paper_s_laws_are_dashed_in_the_figures(synthetic):
 
 
 def test_a_label_without_a_unit_is_refused():
-    from postprocess.figures import label_axes, new_figure
+    from postprocess.figures.base import label_axes, new_figure
     fig, (ax,) = new_figure()
     with pytest.raises(ValueError, match="has no unit in parentheses"):
         label_axes(fig, ax, "H", "mu (–)")

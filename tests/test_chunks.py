@@ -1,4 +1,4 @@
-"""Campaigns larger than one job array, without a scheduler: the arithmetic of campaign.chunks, the scripts and
+"""Campaigns larger than one job array, without a scheduler: the arithmetic of campaign.scheduling.chunks, the scripts and
 boundaries a dry run shows, a chunk's script run by hand, and the limits SLURM shows only with accounting.
 
 The real one-node SLURM (MaxArraySize = 4) runs such campaigns in tests/test_slurm_chunks.py. What it cannot
@@ -13,13 +13,13 @@ import subprocess
 import pytest
 
 from campaign import shell
-from campaign.backends.base import JobArray
-from campaign.backends.slurm import (SlurmBackend, array_spec, config_number, max_array_tasks, parse_assoc_limits,
+from campaign.scheduling.backends.base import JobArray
+from campaign.scheduling.backends.slurm import (SlurmBackend, array_spec, config_number, max_array_tasks, parse_assoc_limits,
                                      parse_config)
-from campaign.chunks import ArrayLimits, Chunk, ThrottlePlan, index_ranges, split_into_chunks, split_throttle
-from campaign.cluster import SubmitOptions
+from campaign.scheduling.chunks import ArrayLimits, Chunk, ThrottlePlan, index_ranges, split_into_chunks, split_throttle
+from campaign.scheduling.profile import SubmitOptions
 from campaign.errors import SpecError
-from campaign.jobscript import task_command
+from campaign.scheduling.jobscript import task_command
 from campaign.layout import CampaignLayout
 
 RUNS = {row: f"r{row}" for row in range(7)}
@@ -178,7 +178,7 @@ def test_an_offset_chunk_runs_its_own_rows(tmp_path):
 
 
 def test_submit_options_chunk_size_and_max_submit_jobs_from_profile_and_command_line():
-    from campaign.cluster import parse_profile, resolve_options
+    from campaign.scheduling.profile import parse_profile, resolve_options
     profile = parse_profile({"chunk_size": 500, "max_submit_jobs": 1000}, source="site.toml")
     assert (profile.chunk_size, profile.max_submit_jobs) == (500, 1000)
     options = resolve_options(profile, chunk_size=100)
@@ -237,7 +237,7 @@ def site_with_accounting(tmp_path, monkeypatch):
         (bin_dir / name).write_text("#!/bin/sh\nexit 99\n")
         (bin_dir / name).chmod(0o755)
     monkeypatch.setenv("PATH", f"{bin_dir}:{__import__('os').environ['PATH']}")
-    monkeypatch.setattr("campaign.backends.slurm.user_name", lambda: "sand")
+    monkeypatch.setattr("campaign.scheduling.backends.slurm.user_name", lambda: "sand")
     calls: list[list[str]] = []
 
     def answer(argv, **_kwargs):
@@ -297,5 +297,5 @@ def test_association_limits_are_not_read_where_they_are_not_enforced(monkeypatch
 
 def test_an_array_waiting_for_room_looks_again_every_30_s():
     """docs/cluster.md says so."""
-    from campaign.backends.base import ROOM_POLL_S
+    from campaign.scheduling.backends.base import ROOM_POLL_S
     assert ROOM_POLL_S == 30.0

@@ -6,15 +6,15 @@ import sys
 
 import pytest
 
-from campaign.cli import main as campaign_main
+from cli.campaign import main as campaign_main
 from specs import write_spec
 
 CLOSED_STDOUT = ("import os, sys; r, w = os.pipe(); os.close(r); os.dup2(w, 1); "
                  "from {module} import main; sys.exit(main(sys.argv[1:]))")
 
 
-@pytest.mark.parametrize("module, words", [("campaign.cli", ["status"]), ("campaign.cli", ["status", "--json"]),
-                                           ("postprocess.cli", [])])
+@pytest.mark.parametrize("module, words", [("cli.campaign", ["status"]), ("cli.campaign", ["status", "--json"]),
+                                           ("cli.postprocess", [])])
 def test_a_closed_pipe_ends_quietly(tmp_path, module, words):
     """`campaign status DIR | head -1`: the reader went away; no traceback, exit 0."""
     campaign_main(["plan", str(write_spec(tmp_path)), "--out", str(tmp_path / "c")])
@@ -45,7 +45,7 @@ def test_bad_paths_and_options_exit_2_with_a_message(tmp_path, capsys, words, me
 
 
 def test_sbatch_options_that_do_not_collide_are_kept():
-    from campaign.cluster import check_sbatch_arg
+    from campaign.scheduling.profile import check_sbatch_arg
     assert check_sbatch_arg("--qos=high") == "--qos=high"
     assert check_sbatch_arg("--exclusive") == "--exclusive"
     assert check_sbatch_arg("--account=x") == "--account=x"

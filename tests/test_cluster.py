@@ -1,11 +1,11 @@
-"""Cluster profiles (campaign/cluster.py): validation messages, where the profile is found, CLI overrides."""
+"""Cluster profiles (campaign/scheduling/profile.py): validation messages, where the profile is found, CLI overrides."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
 
-from campaign.cluster import (ClusterProfile, find_profile, load_profile, parse_profile, resolve_options,
+from campaign.scheduling.profile import (ClusterProfile, find_profile, load_profile, parse_profile, resolve_options,
                               time_limit_seconds, user_profile_path)
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout

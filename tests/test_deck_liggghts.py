@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from campaign import shell
-from campaign.cli import main
+from cli.campaign import main
 from campaign.layout import CampaignLayout
 from specs import PAPER_GRID, write_spec
 

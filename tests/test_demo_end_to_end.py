@@ -22,12 +22,12 @@ import polars as pl
 import pytest
 
 from browser import dump_dom, images, screenshot
-from campaign.cli import main as campaign
+from cli.campaign import main as campaign
 from campaign.layout import CampaignLayout
-from campaign.parameters import PRESET_GRIDS
-from campaign.state import read_state
-from postprocess.campaignfigures import FIGURES
-from postprocess.cli import main as postprocess
+from campaign.planning.parameters import PRESET_GRIDS
+from campaign.running.recovery import read_state
+from postprocess.figures.paper import FIGURES
+from cli.postprocess import main as postprocess
 from postprocess.paraview import read_pvd
 from postprocess.spreading import USABLE_FLAGS
 

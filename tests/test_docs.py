@@ -114,8 +114,8 @@ def test_results_md_describes_the_replicate_test_it_names():
 
 def planned_records():
     """run.json records of smoke runs in both frames, with the pre-compaction stage on (every key present)."""
-    from campaign.plan import build_runs
-    from campaign.spec import parse_spec
+    from campaign.planning.plan import build_runs
+    from campaign.planning.spec import parse_spec
     spec = parse_spec({"preset": "smoke", "precompaction": "x",
                        "grid": {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [10],
                                 "frame": ["tray", "lab"]}})
@@ -161,9 +161,9 @@ def test_run_json_md_thermo_basal_and_dump_columns_are_the_decks():
 
 
 def test_run_json_md_lists_every_failure_cause():
-    from campaign import state
+    from campaign.running import state
     text = section("run-json.md", "## Run states")
-    code = "".join(p.read_text() for p in (ROOT / "campaign").glob("*.py"))
+    code = "".join(p.read_text() for p in (ROOT / "campaign").rglob("*.py"))
     causes = set(re.findall(r'Verdict\(FAILED, "([a-z_]+)"', code)) | set(re.findall(r'return 0, "([a-z_]+)"', code))
     causes |= {"error", state.MISSING_DECK, state.MISSING_PROGRAM, state.EDITED_DECK}
     listed = set(TICKED.findall(text))
@@ -173,7 +173,8 @@ def test_run_json_md_lists_every_failure_cause():
 # --- docs/architecture.md -----------------------------------------------------------------------------------------
 
 def module_table() -> dict[str, str]:
-    """package -> the text of its rows in 'What lives where' (the second and third cells)."""
+    """folder -> the text of its rows in 'What lives where' (the second and third cells); a folder is the first
+    cell of the row or of the row above (``campaign``, ``cli/campaign``)."""
     rows: dict[str, str] = {}
     package = ""
     for line in section("architecture.md", "## What lives where").splitlines():
@@ -185,14 +186,12 @@ def module_table() -> dict[str, str]:
     return rows
 
 
-@pytest.mark.parametrize("package", ["physics", "campaign", "postprocess", "studies"])
+@pytest.mark.parametrize("package", ["physics", "campaign", "postprocess", "studies", "cli/campaign",
+                                     "cli/postprocess"])
 def test_architecture_md_places_every_module_and_names_no_missing_one(package):
     table = module_table()[package]
     files = {p.relative_to(ROOT / package).as_posix() for p in (ROOT / package).rglob("*.py")
-             if p.name != "__init__.py" and "templates" not in p.parts}
-    if "cli.py" in files:  # the command lines are the top layer, in the table of layers
-        assert f"`{package}/cli.py`" in section("architecture.md", "## The layers")
-        files.remove("cli.py")
+             if (p.name != "__init__.py" or package.startswith("cli/")) and "templates" not in p.parts}
     named = set(re.findall(r"`([\w/]+\.py)`", table))
     for path in files:
         stem = path.removesuffix(".py")
@@ -212,8 +211,8 @@ def test_architecture_md_errors_are_as_it_says():
 
 
 def test_architecture_md_scheduler_hooks_and_reader_protocol_exist():
-    from campaign.backends.base import Scheduler
-    from campaign.backends import register_backend
+    from campaign.scheduling.backends.base import Scheduler
+    from campaign.scheduling.backends import register_backend
     from postprocess.readers import register_format
     from postprocess.readers.base import DumpReader
     text = section("architecture.md", "## Where does it go?")
@@ -231,7 +230,7 @@ def test_architecture_md_scheduler_hooks_and_reader_protocol_exist():
 # --- docs/cluster.md ----------------------------------------------------------------------------------------------
 
 def test_cluster_md_profile_example_is_a_valid_profile_of_every_key():
-    from campaign.cluster import ClusterProfile, parse_profile
+    from campaign.scheduling.profile import ClusterProfile, parse_profile
     example = re.search(r"```toml\n(.*?)```", (DOCS / "cluster.md").read_text(), re.S).group(1)
     doc = tomllib.loads(example)
     profile = parse_profile(doc, "docs/cluster.md")
@@ -241,7 +240,7 @@ def test_cluster_md_profile_example_is_a_valid_profile_of_every_key():
 
 
 def subcommand(name: str) -> argparse.ArgumentParser:
-    from campaign.cli import _parser
+    from cli.campaign import _parser
     parser = _parser()
     action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return action.choices[name]
@@ -255,7 +254,7 @@ def test_cluster_md_submit_options_table_is_the_command_line():
 
 
 def test_cluster_md_waits_and_polls_as_it_says():
-    from campaign.backends.base import ROOM_POLL_S
+    from campaign.scheduling.backends.base import ROOM_POLL_S
     text = " ".join((DOCS / "cluster.md").read_text().split())
     wait = next(a for a in subcommand("cancel")._actions if "--wait" in a.option_strings)
     assert f"waits up to {wait.default:g} s (`--wait S`)" in text
@@ -265,7 +264,7 @@ def test_cluster_md_waits_and_polls_as_it_says():
 # --- docs/reliability.md ------------------------------------------------------------------------------------------
 
 def test_reliability_md_limits_are_the_planners_and_the_readers():
-    from campaign import estimate
+    from campaign.planning import estimate
     from postprocess import measured
     text = (DOCS / "reliability.md").read_text()
     for name, value in (("MAX_X_SPAN_M", 5), ("MIN_HEIGHT_D", 0.5), ("MAX_HEIGHT_D", 3000), ("MAX_SECTION_M2", 0.01)):
@@ -281,8 +280,8 @@ def test_reliability_md_limits_are_the_planners_and_the_readers():
 
 
 def test_reliability_md_lock_poll_is_the_claims():
-    from campaign.claims import LOCK_POLL_S
-    assert f"every {LOCK_POLL_S:g} s, `campaign.claims.LOCK_POLL_S`" in (DOCS / "reliability.md").read_text()
+    from campaign.running.claims import LOCK_POLL_S
+    assert f"every {LOCK_POLL_S:g} s, `campaign.running.claims.LOCK_POLL_S`" in (DOCS / "reliability.md").read_text()
 
 
 def test_architecture_md_job_scripts_and_the_test_cluster_are_as_it_says():
@@ -293,9 +292,9 @@ def test_architecture_md_job_scripts_and_the_test_cluster_are_as_it_says():
     slurm = (ROOT / "templates" / "jobs" / "slurm.sh.j2").read_text()
     assert slurm.startswith('{% extends "base.sh.j2" %}')
     assert "{% block directives %}" in slurm and "{% block task_index %}" in slurm
-    registry = (ROOT / "campaign" / "backends" / "__init__.py").read_text()
-    assert 'register_backend("slurm", "campaign.backends.slurm:SlurmBackend")' in registry
-    assert "`register_backend(\"pbs\", \"campaign.backends.pbs:PbsBackend\")`" in text
+    registry = (ROOT / "campaign" / "scheduling" / "backends" / "__init__.py").read_text()
+    assert 'register_backend("slurm", "campaign.scheduling.backends.slurm:SlurmBackend")' in registry
+    assert "`register_backend(\"pbs\", \"campaign.scheduling.backends.pbs:PbsBackend\")`" in text
     assert "with `MaxArraySize = 4`, so that seven smoke runs make two arrays" in " ".join(
         (DOCS / "cluster.md").read_text().split())
     assert re.search(r"^MaxArraySize=4$", (ROOT / ".ci" / "slurm-up").read_text(), re.M)

@@ -15,8 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from campaign.parameters import BY_KEY, PRESETS
-from campaign.spec import load_spec
+from campaign.planning.parameters import BY_KEY, PRESETS
+from campaign.planning.spec import load_spec
 from postprocess.spreading import FLAGS
 from studies.cost import EXPERIMENT_DEPTH_M, point_cost, resolved_parameters
 from studies.knobs import KNOBS

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from campaign import predict
-from campaign.cli import main
-from campaign.friction import DEFAULT_EXPECTED_MU, expected_friction, measured_runs
+from campaign.planning import predict
+from cli.campaign import main
+from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, expected_friction, measured_runs
 from campaign.layout import CampaignLayout
-from campaign.spec import load_spec
+from campaign.planning.spec import load_spec
 from physics.theory import gamma
 from specs import write_spec
 

@@ -15,10 +15,10 @@ from scipy.optimize import curve_fit
 
 from lawsynth import D, Truth, campaign, frames
 from physics.frictionlaws import height_friction
-from postprocess import lawgls
-from postprocess.framenoise import estimate_frame_noise, window_covariance
-from postprocess.lawfit import RunWindows, fit_height_law_across, independent_windows
-from postprocess.lawparts import equation_10, fit_deep_parabola, zeta_points
+from postprocess.law import gls
+from postprocess.law.noise import estimate_frame_noise, window_covariance
+from postprocess.law.height import RunWindows, fit_height_law_across, independent_windows
+from postprocess.law.inertial import equation_10, fit_deep_parabola, zeta_points
 from postprocess.spreading import local_friction
 from physics.theory import inertial_number
 
@@ -244,7 +244,7 @@ def test_a_campaign_without_windows_fits_nothing_and_says_so():
 def test_the_covariance_blocks_of_equal_runs_are_batched():
     """Many runs cost a few numpy calls: 200 runs of 6 windows fit in one group."""
     blocks = tuple(np.eye(6) * 1e-4 for _ in range(200))
-    points = lawgls.Points(mu=np.full(1200, 0.6), height_d=np.tile(np.linspace(3, 8, 6), 200),
+    points = gls.Points(mu=np.full(1200, 0.6), height_d=np.tile(np.linspace(3, 8, 6), 200),
                            condition=np.zeros(1200, dtype=np.int64), run=np.repeat(np.arange(200), 6),
                            run_blocks=blocks, n_conditions=1)
-    assert len(lawgls._Metric(points, 0.0).groups) == 1
+    assert len(gls._Metric(points, 0.0).groups) == 1

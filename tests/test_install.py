@@ -40,7 +40,7 @@ def test_wheel_ships_every_template(installed, tmp_path):
 def test_installed_copy_plans_a_campaign(installed, tmp_path):
     (tmp_path / "s.toml").write_text('preset = "smoke"\nframe = "lab"\n[grid]\namplitude_mm = [0.39]\n'
                                      'frequency_hz = [28]\nsection_mm2 = [10]\n')
-    code = "import sys; from campaign.cli import main; sys.exit(main(['plan', 's.toml', '--out', 'c']))"
+    code = "import sys; from cli.campaign import main; sys.exit(main(['plan', 's.toml', '--out', 'c']))"
     done = run_installed(installed, code, tmp_path)
     assert done.returncode == 0, done.stderr
     decks = list((tmp_path / "c" / "runs").glob("*/in.liggghts"))

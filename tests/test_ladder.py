@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
-from campaign.spec import load_spec
-from postprocess.ladderfigures import plot_ladder
+from campaign.planning.spec import load_spec
+from studies.ladder_chart import plot_ladder
 from studies.knobs import KNOBS, parse_knob
 from studies.ladder import ladder_document, make_request, read_request
 from studies.rungs import RungResult, error_spread, knob_rows, ladder_table, pareto_front

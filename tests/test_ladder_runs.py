@@ -7,10 +7,11 @@ import math
 import pandas as pd
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.layout import CampaignLayout
-from campaign.state import DONE, read_state
-from campaign.submissions import read_submissions
+from campaign.running.state import DONE
+from campaign.running.recovery import read_state
+from campaign.scheduling.submissions import read_submissions
 from studies.rungs import LADDER_COLUMNS
 
 #: a smoke scene with enough frames for a W^3 slope, made cheap by a long timestep (0.5 t_R: the production

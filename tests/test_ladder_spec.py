@@ -7,11 +7,11 @@ import tomllib
 
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
-from campaign.parameters import BY_KEY
-from campaign.spec import parse_spec
+from campaign.planning.parameters import BY_KEY
+from campaign.planning.spec import parse_spec
 from specs import SMOKE_GRID, write_spec
 
 GRID = SMOKE_GRID | {"seed": [0, 1]}

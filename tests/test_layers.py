@@ -1,4 +1,4 @@
-"""The layers (docs/architecture.md): physics <- campaign's core <- postprocess <- studies <- the CLIs.
+"""The layers (docs/architecture.md): physics <- campaign's core <- postprocess <- studies <- the two CLIs (cli/).
 
 The contracts live in pyproject.toml ([tool.importlinter]); ``lint-imports`` checks them here, on this
 tree, and on copies of it broken on purpose, so that each contract is shown to fail when an arrow
@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("physics", "campaign", "postprocess", "studies")
+PACKAGES = ("physics", "campaign", "postprocess", "studies", "cli")
 LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
-LAYERS = "layers: physics <- campaign <- postprocess <- studies"
-ENTRY_POINTS = "the command lines are entry points: no module imports them"
+LAYERS = "layers: physics <- campaign <- postprocess <- studies <- cli"
+CLIS_APART = "the two command lines do not import each other"
 
 
 def lint_imports(tree: Path) -> subprocess.CompletedProcess[str]:
@@ -33,7 +33,7 @@ def lint_imports(tree: Path) -> subprocess.CompletedProcess[str]:
 def test_the_tree_keeps_every_import_contract() -> None:
     done = lint_imports(ROOT)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert f"{LAYERS} KEPT" in done.stdout and f"{ENTRY_POINTS} KEPT" in done.stdout
+    assert f"{LAYERS} KEPT" in done.stdout and f"{CLIS_APART} KEPT" in done.stdout
     assert "Contracts: 2 kept, 0 broken." in done.stdout
 
 
@@ -61,13 +61,14 @@ def lint_imports_with(tree: Path, module: str, line: str) -> subprocess.Complete
 @pytest.mark.parametrize(("module", "bad_import", "broken"), [
     ("physics/theory.py", "import campaign.errors", LAYERS),                  # physics imports the project
     ("physics/measures.py", "from postprocess import spreading", LAYERS),
-    ("campaign/predict.py", "import postprocess.pipeline", LAYERS),          # campaign's core above itself
-    ("campaign/backends/slurm.py", "import studies", LAYERS),
+    ("campaign/planning/predict.py", "import postprocess.pipeline", LAYERS),  # campaign's core above itself
+    ("campaign/scheduling/backends/slurm.py", "import studies", LAYERS),
     ("postprocess/spreading.py", "import studies", LAYERS),                  # postprocess above itself
-    ("campaign/runner.py", "import campaign.cli", ENTRY_POINTS),             # a CLI pulled down into the core
-    ("postprocess/pipeline.py", "from postprocess import cli", ENTRY_POINTS),
-    ("studies/__init__.py", "import postprocess.cli", ENTRY_POINTS),
-    ("campaign/cli.py", "import postprocess.cli", ENTRY_POINTS),              # CLIs do not import each other
+    ("campaign/running/runner.py", "import cli.campaign", LAYERS),            # a CLI pulled down into the core
+    ("postprocess/pipeline.py", "from cli import postprocess", LAYERS),
+    ("studies/__init__.py", "import cli.postprocess", LAYERS),
+    ("cli/campaign/plan.py", "import cli.postprocess", CLIS_APART),           # CLIs do not import each other
+    ("cli/postprocess/profiles.py", "from cli.campaign import run", CLIS_APART),
 ])
 def test_each_contract_breaks_when_an_arrow_turns_back(tree_copy: Path, module: str, bad_import: str,
                                                         broken: str) -> None:
@@ -77,9 +78,9 @@ def test_each_contract_breaks_when_an_arrow_turns_back(tree_copy: Path, module: 
 
 
 @pytest.mark.parametrize(("module", "allowed_import"), [
-    ("campaign/cli.py", "import postprocess.pipeline"),   # the CLIs stand on top of every layer
-    ("campaign/cli.py", "import studies"),
-    ("postprocess/cli.py", "import studies"),
+    ("cli/campaign/plan.py", "import postprocess.pipeline"),   # the CLIs stand on top of every layer
+    ("cli/campaign/run.py", "import studies"),
+    ("cli/postprocess/campaign.py", "import studies"),
     ("studies/__init__.py", "import postprocess.pipeline"),
 ])
 def test_imports_that_point_down_are_allowed(tree_copy: Path, module: str, allowed_import: str) -> None:
@@ -127,16 +128,16 @@ def test_the_numpy_and_scipy_check_sees_another_package(tmp_path: Path) -> None:
 def test_every_path_docs_architecture_names_exists() -> None:
     """docs/architecture.md says what lives where: every module and folder it names is there."""
     text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
-    named = set(re.findall(r"`((?:physics|campaign|postprocess|studies|templates|tests|docs)/[\w./-]*)`", text))
+    named = set(re.findall(r"`((?:physics|campaign|postprocess|studies|cli|templates|tests|docs)/[\w./-]*)`", text))
     assert len(named) > 10
     package = None
     for line in text.splitlines():  # the table's rows name modules relative to the package of the row above
-        row = re.match(r"^\| (?:`(\w+)/`)? ?\| ([^|]*) \|", line)
+        row = re.match(r"^\| (?:`([\w/]+?)/`)? ?\| ([^|]*) \|", line)
         if row is None:
             continue
         package = row.group(1) or package
         for module in re.findall(r"`([\w/.]+)`", row.group(2)):
             named.add(f"{package}/{module}")
-    future = {"campaign/backends/pbs.py", "templates/jobs/pbs.sh.j2", "postprocess/readers/<format>.py"}
+    future = {"campaign/scheduling/backends/pbs.py", "templates/jobs/pbs.sh.j2", "postprocess/readers/<format>.py"}
     missing = sorted(p for p in named - future if not (ROOT / p.rstrip("/")).exists() and "<" not in p)
     assert not missing, missing

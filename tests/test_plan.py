@@ -7,10 +7,10 @@ import os
 
 import pytest
 
-from campaign.cli import main
-from campaign.parameters import BY_KEY
+from cli.campaign import main
+from campaign.planning.parameters import BY_KEY
 from campaign.layout import CampaignLayout
-from campaign.state import RunState, write_state
+from campaign.running.state import RunState, write_state
 from specs import PAPER_GRID, write_spec
 
 
@@ -149,7 +149,7 @@ def test_manifest_is_plain_csv_in_si(tmp_path):
 def test_a_queued_task_runs_its_own_run_after_a_replan_moved_rows(tmp_path):
     """Job scripts pass --expect-run-id: adding a grid value while tasks wait shifts manifest rows."""
     from campaign.errors import SpecError
-    from campaign.runner import expected_run, run_id_at
+    from campaign.running.runner import expected_run, run_id_at
     out = tmp_path / "camp"
     main(["plan", str(write_spec(tmp_path, {"amplitude_mm": [0.39, 0.5], "frequency_hz": [28],
                                             "section_mm2": [10]}, preset="smoke")), "--out", str(out)])

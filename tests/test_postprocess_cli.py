@@ -11,11 +11,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from campaign.cli import main as campaign_main
+from cli.campaign import main as campaign_main
 from campaign.layout import CampaignLayout
 from physics import continuum
 from physics.grid import cell_centres
-from postprocess.cli import main
+from cli.postprocess import main
 from physics.frictionlaws import ExponentialHeightFriction
 from specs import write_spec
 
@@ -134,7 +134,7 @@ def test_bad_profiles_options_name_the_option_as_typed(measured_csv, tmp_path, c
 
 def test_the_library_checks_the_profiles_options_too(measured_csv, tmp_path):
     from campaign.errors import SpecError
-    from postprocess.pipeline import process_profiles
+    from postprocess.measured import process_profiles
 
     with pytest.raises(SpecError, match=r"--amplitude-mm -1 is not allowed: allowed 0 < --amplitude-mm <= 5 mm"):
         process_profiles(measured_csv, -1e-3, F_HZ, tmp_path / "out")

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from campaign import predict
-from campaign.cli import main
+from campaign.planning import predict
+from cli.campaign import main
 from campaign.layout import CampaignLayout
 from physics import continuum, theory
 from specs import PAPER_GRID, write_spec
@@ -49,14 +49,14 @@ def tau_s(si: dict[str, float], mu: float) -> float:
 def test_required_shake_time_is_the_transient_plus_a_measuring_window() -> None:
     si = DEMO_SI
     tau = tau_s(si, 0.7)
-    required = predict.required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"],
-                                             si["box_width_m"])
+    required = continuum.required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"],
+                                               si["box_width_m"], mu=predict.DEFAULT_MU)
     assert predict.DEFAULT_MU == 0.7
     assert required == pytest.approx(continuum.RECTANGLE_TRANSIENT_TAU * tau + max(tau, 10 / 28.0))
     assert 0.65 < required < 0.75  # 1.4 tau = 0.34 s, then 10 periods (0.36 s) > tau
-    more_friction = predict.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=0.8)
+    more_friction = continuum.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=0.8)
     assert more_friction > required
-    assert predict.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=1.3) == math.inf
+    assert continuum.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=1.3) == math.inf
     assert isinstance(required, float)
 
 
@@ -141,8 +141,8 @@ def test_predict_after_campaign_plan(tmp_path: Path, capsys: pytest.CaptureFixtu
         expected = float(theory.slope_from_mu(0.7, si["section_m2"], si["frequency_hz"], si["amplitude_m"]))
         assert float(row["w3_slope_m3_s"]) == pytest.approx(expected, rel=2e-3)
         assert float(row["planned_shake_s"]) == si["shake_s"]
-        assert float(row["required_shake_s"]) == pytest.approx(predict.required_shake_time_s(
-            si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"]))
+        assert float(row["required_shake_s"]) == pytest.approx(continuum.required_shake_time_s(
+            si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"], mu=0.7))
 
 
 @pytest.mark.parametrize("mu", [1e-4, 1e-12, 0.049, 2.01, 5.0, math.nan])

@@ -11,11 +11,11 @@ import math
 
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
-from campaign.plan import build_runs
-from campaign.spec import parse_spec
+from campaign.planning.plan import build_runs
+from campaign.planning.spec import parse_spec
 from physics.grains import core_packing_fraction
 from postprocess.dumps import iter_frames
 from specs import SMOKE_GRID, write_spec

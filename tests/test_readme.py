@@ -1,4 +1,4 @@
-"""The README's spec reference is generated from campaign.parameters and must not drift.
+"""The README's spec reference is generated from campaign.planning.parameters and must not drift.
 
 Regenerate: CAMPAIGN_REGEN_GOLDEN=1 .venv/bin/python -m pytest tests/test_readme.py
 """
@@ -8,8 +8,8 @@ import os
 import re
 from pathlib import Path
 
-from campaign.parameters import PARAMETERS
-from campaign.spec import parameter_reference_markdown
+from campaign.planning.parameters import PARAMETERS
+from campaign.planning.spec import parameter_reference_markdown
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 BLOCK = re.compile(r"(<!-- spec-reference:start -->\n)(.*?)(<!-- spec-reference:end -->)", re.S)
@@ -52,8 +52,8 @@ def test_readme_minimal_spec_plans_and_its_run_id_is_the_example():
     a = 0.39 mm run has the id the README shows (a new default changes the hash: write the new id there)."""
     import tomllib
 
-    from campaign.plan import build_runs
-    from campaign.spec import parse_spec
+    from campaign.planning.plan import build_runs
+    from campaign.planning.spec import parse_spec
     text = README.read_text()
     block = re.search(r"A spec needs only a `\[grid\]`.*?```toml\n(.*?)```", text, re.S).group(1)
     spec = parse_spec(tomllib.loads(block))
@@ -66,8 +66,8 @@ def test_readme_init_writes_every_key_with_its_unit_and_range(tmp_path):
     """'campaign init --preset demo --out my.toml: a commented example spec: every key, its unit and range'."""
     import tomllib
 
-    from campaign.cli import main
-    from campaign.spec import PRESET_NAMES
+    from cli.campaign import main
+    from campaign.planning.spec import PRESET_NAMES
     assert "campaign init --preset demo --out my.toml     # a commented example spec: every key, its unit and range" \
         in README.read_text()
     for preset in PRESET_NAMES:
@@ -84,7 +84,7 @@ def test_readme_init_writes_every_key_with_its_unit_and_range(tmp_path):
 
 
 def test_readme_lists_the_campaign_figures_postprocess_draws():
-    from postprocess.campaignfigures import FIGURES
+    from postprocess.figures.paper import FIGURES
     bullet = re.search(r"^- `figures/`: (.*?)^- ", README.read_text(), re.S | re.M).group(1)
     named = re.findall(r"\b(\d[a-d](?:-[a-d])?) \(", bullet)
     assert ["fig" + n.replace("-", "") for n in named] == list(FIGURES), named

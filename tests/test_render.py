@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from campaign.errors import SpecError
-from campaign.plan import build_runs
-from campaign.render import deck_int, deck_number, deck_word, render
-from campaign.spec import parse_spec
+from campaign.planning.plan import build_runs
+from campaign.planning.render import deck_int, deck_number, deck_word, render
+from campaign.planning.spec import parse_spec
 
 GOLDEN = Path(__file__).parent / "golden" / "decks"
 GRID = {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [90]}
@@ -43,7 +43,7 @@ def test_deck_int_and_word():
 
 
 def test_deck_path():
-    from campaign.render import deck_path
+    from campaign.planning.render import deck_path
     assert deck_path("dumps/dump.*.txt") == "dumps/dump.*.txt" and deck_path("plate.stl") == "plate.stl"
     for bad in ["/etc/passwd", "../x", "a b/c", "*", "d/\nshell ls", "a//b"]:
         with pytest.raises(SpecError, match="deck path"):
@@ -116,7 +116,7 @@ def test_lab_frame_meshes_span_the_tray_and_its_end_walls():
 
 
 def test_one_environment_renders_decks_and_job_scripts_and_refuses_a_name_in_both(tmp_path, monkeypatch):
-    from campaign import render as rendering
+    from campaign.planning import render as rendering
     env = rendering.environment()
     assert env.get_template("tray.liggghts.j2") and env.get_template("slurm.sh.j2")
     assert {"num", "int", "word", "nums", "path", "shell_quote", "shell_join"} <= set(env.filters)

@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from campaign.cli import main as campaign
+from cli.campaign import main as campaign
 from campaign.layout import CampaignLayout
-from postprocess.cli import main as postprocess
+from cli.postprocess import main as postprocess
 from postprocess.spreading import USABLE_FLAGS
 from specs import write_spec
 

@@ -20,12 +20,14 @@ from pathlib import Path
 import psutil
 import pytest
 
-from campaign.calibrate import measured_throughput, summarize
-from campaign.cli import main
+from campaign.planning.throughput import measured_throughput, summarize
+from cli.campaign import main
 from campaign.layout import CampaignLayout
-from campaign.progress import JsonReporter, ThermoTail
-from campaign.runner import _claim, judge
-from campaign.state import DONE, FAILED, RUNNING, RunState, read_state, write_state
+from campaign.running.progress import JsonReporter
+from campaign.running.thermo import ThermoTail
+from campaign.running.runner import _claim, judge
+from campaign.running.state import DONE, FAILED, RUNNING, RunState, write_state
+from campaign.running.recovery import read_state
 
 SCREEN_HEAD = """LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26)
     Step    Atoms         KinEng 
@@ -112,7 +114,7 @@ def test_judge(tmp_path, text, kwargs, state, cause, words):
 
 
 def test_snapshot_eta_and_json_lines(capsys):
-    from campaign.progress import CampaignSnapshot
+    from campaign.running.progress import CampaignSnapshot
     snap = CampaignSnapshot(total=4, done=1, running={"r1": (500, 1000)}, work_total=400.0, work_remaining=300.0,
                             work_computed=100.0, elapsed_s=10.0)
     assert snap.eta_s == pytest.approx(30.0) and snap.fraction == pytest.approx(0.25)
@@ -125,7 +127,7 @@ def test_snapshot_eta_and_json_lines(capsys):
 
 
 def test_terminal_bar_shows_counts_eta_and_running_steps():
-    from campaign.progress import CampaignSnapshot, TqdmReporter
+    from campaign.running.progress import CampaignSnapshot, TqdmReporter
     stream = io.StringIO()
     reporter = TqdmReporter(stream)
     snap = CampaignSnapshot(total=4, done=1, failed=1, running={"r2": (500, 1000)}, work_total=400.0,
@@ -256,14 +258,14 @@ def test_run_outside_a_campaign_says_plan_first(tmp_path, capsys):
     assert "campaign plan" in capsys.readouterr().err
 
 
-def test_calibration_summary_and_missing_measurement(tmp_path):
+def test_throughput_summary_and_missing_measurement(tmp_path):
     assert summarize([4.0, 6.0]) == {"median": 5.0, "mean": 5.0, "std": pytest.approx(2 ** 0.5),
                                      "rel_spread": pytest.approx(2 ** 0.5 / 5), "min": 4.0, "max": 6.0, "count": 2}
     layout = planned_folder(tmp_path, n_runs=3)
     assert measured_throughput(layout) is None
     for i, value in enumerate([4e6, 6e6]):
         write_state(layout.run(f"r{i}"), RunState(run_id=f"r{i}", state=DONE, particle_steps_per_core_s=value))
-    assert measured_throughput(layout) == pytest.approx(5e6)  # from the state files, before calibration.json
+    assert measured_throughput(layout) == pytest.approx(5e6)  # from the state files, before throughput.json
 
 
 # --- real LIGGGHTS runs ----------------------------------------------------------------------------------------
@@ -283,7 +285,7 @@ def wait_until(predicate, what: str, timeout_s: float = 180.0) -> None:
 def start_runner(layout: CampaignLayout, *args: str) -> subprocess.Popen:
     """``campaign run DIR ARGS`` as a separate process (so it can be killed), output to runner-<n>.txt."""
     log = layout.root.parent / f"runner-{len(list(layout.root.parent.glob('runner-*.txt')))}.txt"
-    return subprocess.Popen([sys.executable, "-m", "campaign.cli", "run", str(layout.root), *args],
+    return subprocess.Popen([sys.executable, "-m", "cli.campaign", "run", str(layout.root), *args],
                             stdout=log.open("w"), stderr=subprocess.STDOUT)
 
 
@@ -329,8 +331,8 @@ def test_two_jobs_run_in_parallel_and_broken_decks_fail_with_a_reason(finished_c
     ends = [s.child_started + s.wall_s for s in by_id.values()]
     assert max(ends) - min(starts) < sum(s.wall_s for s in by_id.values()) - 0.5
     assert no_temporary_files(layout)
-    calibration = json.loads(layout.calibration.read_text())
-    assert calibration["count"] == 2 and sorted(calibration["runs"]) == sorted([roles["good"], roles["good2"]])
+    throughput = json.loads(layout.throughput.read_text())
+    assert throughput["count"] == 2 and sorted(throughput["runs"]) == sorted([roles["good"], roles["good2"]])
     assert measured_throughput(layout) == pytest.approx(
         (good.particle_steps_per_core_s + good2.particle_steps_per_core_s) / 2)
 

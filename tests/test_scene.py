@@ -7,9 +7,9 @@ import re
 import pytest
 
 from campaign.errors import SpecError
-from campaign.parameters import BY_KEY
-from campaign.scene import build_scene, rayleigh_time_s, seeds_for, size_distribution
-from campaign.spec import parse_spec
+from campaign.planning.parameters import BY_KEY
+from campaign.planning.scene import build_scene, rayleigh_time_s, seeds_for, size_distribution
+from campaign.planning.spec import parse_spec
 
 GRID = {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [90]}
 
@@ -106,8 +106,8 @@ def test_short_settling_warns():
 
 
 def test_shaking_shorter_than_the_continuum_transient_warns():
-    from campaign.predict import required_shake_time_s
-    needed = required_shake_time_s(0.39e-3, 28, 90e-6, 40e-3)
+    from physics.continuum import required_shake_time_s
+    needed = required_shake_time_s(0.39e-3, 28, 90e-6, 40e-3, mu=0.70)
     assert 0.3 < needed < 1.0
     short = build_scene(run_params(shake_s=0.5 * needed))
     assert any("shorter than the" in w and "campaign predict" in w for w in short.warnings)

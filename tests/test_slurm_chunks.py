@@ -15,14 +15,15 @@ from pathlib import Path
 import pytest
 
 from campaign import shell
-from campaign.backends import base
-from campaign.backends.slurm import SlurmBackend
-from campaign.cancel import cancel_campaign
-from campaign.cli import main
-from campaign.cluster import SubmitOptions
+from campaign.scheduling.backends import base
+from campaign.scheduling.backends.slurm import SlurmBackend
+from campaign.scheduling.cancel import cancel_campaign
+from cli.campaign import main
+from campaign.scheduling.profile import SubmitOptions
 from campaign.layout import CampaignLayout
-from campaign.state import read_state, same_process_alive
-from campaign.submissions import read_submissions
+from campaign.running.hosts import same_process_alive
+from campaign.running.recovery import read_state
+from campaign.scheduling.submissions import read_submissions
 from conftest import break_with_unknown_command, plan_smoke
 from test_slurm_real import job_ended, status, wait_for
 

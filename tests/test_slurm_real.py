@@ -15,14 +15,14 @@ from pathlib import Path
 import pytest
 
 from campaign import shell
-from campaign.backends.base import JobArray
-from campaign.backends.slurm import SlurmBackend, TaskRecord
-from campaign.cli import main
-from campaign.cluster import SubmitOptions
+from campaign.scheduling.backends.base import JobArray
+from campaign.scheduling.backends.slurm import SlurmBackend, TaskRecord
+from cli.campaign import main
+from campaign.scheduling.profile import SubmitOptions
 from campaign.errors import RunError
 from campaign.layout import CampaignLayout
-from campaign.state import read_state
-from campaign.submissions import read_submissions
+from campaign.running.recovery import read_state
+from campaign.scheduling.submissions import read_submissions
 from conftest import break_with_unknown_command, plan_smoke
 
 pytestmark = pytest.mark.slurm

@@ -13,15 +13,15 @@ from pathlib import Path
 import pytest
 
 from campaign import __version__, shell
-from campaign.backends.slurm import SlurmBackend, array_spec, expand_array_indices, job_name, sbatch_directives
-from campaign.chunks import ArrayLimits
-from campaign.cli import main
-from campaign.cluster import SubmitOptions, parse_profile, resolve_options
+from campaign.scheduling.backends.slurm import SlurmBackend, array_spec, expand_array_indices, job_name, sbatch_directives
+from campaign.scheduling.chunks import ArrayLimits
+from cli.campaign import main
+from campaign.scheduling.profile import SubmitOptions, parse_profile, resolve_options
 from campaign.errors import LayoutError, SpecError
-from campaign.jobscript import JobScript, campaign_command, render_job_script, task_command
+from campaign.scheduling.jobscript import JobScript, campaign_command, render_job_script, task_command
 from campaign.layout import CampaignLayout
-from campaign.render import shell_join, shell_quote
-from campaign.submit import select_runs
+from campaign.planning.render import shell_join, shell_quote
+from campaign.scheduling.submit import select_runs
 
 GOLDEN = Path(__file__).parent / "golden" / "jobs"
 SCRATCH = "/scratch/sand/camp"
@@ -102,9 +102,9 @@ def test_job_name_keeps_only_safe_characters(tmp_path):
 def test_campaign_command_is_this_environment(monkeypatch, tmp_path):
     command = campaign_command()
     assert Path(command[0]).is_absolute()
-    assert command == [str(Path(sys.executable).parent / "campaign")] or command[1:] == ["-m", "campaign.cli"]
+    assert command == [str(Path(sys.executable).parent / "campaign")] or command[1:] == ["-m", "cli.campaign"]
     monkeypatch.setattr(sys, "executable", str(tmp_path / "bin" / "python"))
-    assert campaign_command() == [str(tmp_path / "bin" / "python"), "-m", "campaign.cli"]
+    assert campaign_command() == [str(tmp_path / "bin" / "python"), "-m", "cli.campaign"]
 
 
 def test_golden_slurm_script_plain(tmp_path):
@@ -120,7 +120,7 @@ def test_golden_slurm_script_with_profile_and_overrides(tmp_path):
                              "ranks": 4, "cpus_per_node": 48, "throttle": 10,
                              "modules": ["openmpi/4.1", "liggghts/3.8"], "sbatch_args": ["--qos=normal"]})
     options = resolve_options(profile, time_limit="1-00:00:00", throttle=2, extra_args=["--mem-per-cpu=2G"])
-    backend = SlurmBackend(profile=profile, command=["/opt/venv/bin/python", "-m", "campaign.cli"])
+    backend = SlurmBackend(profile=profile, command=["/opt/venv/bin/python", "-m", "cli.campaign"])
     text = one_script(backend, layout, RUN_IDS[1:], options, number=3)
     check_golden("slurm-profile.sh", portable(text, layout.root))
     assert "#SBATCH --ntasks=4" in text and "--ranks 4" in text and "#SBATCH --array=1-3%2" in text
@@ -141,7 +141,7 @@ def test_rendered_scripts_are_valid_bash():
 def test_missing_template_variable_is_an_error():
     import jinja2
 
-    from campaign.render import environment
+    from campaign.planning.render import environment
     template = environment().get_template("slurm.sh.j2")
     with pytest.raises(jinja2.UndefinedError, match="directives"):
         template.render(campaign_dir="/x", number=1, tasks={0: "r"}, run_command=["c"], modules=[], version="v")
@@ -185,7 +185,7 @@ def test_select_runs(only_failed, picked):
 
 
 def test_select_runs_a_plain_submit_takes_interrupted_runs_again(tmp_path, capsys, monkeypatch):
-    from campaign.state import RunState, write_state
+    from campaign.running.state import RunState, write_state
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     layout = fake_campaign(tmp_path / "camp")
     for run_id, state in zip(RUN_IDS[:3], [RunState(RUN_IDS[0], "done"),
@@ -223,7 +223,7 @@ def test_submit_refuses_bad_options_with_exit_2(tmp_path, capsys):
 
 
 def test_scheduler_json_records_are_read_back(tmp_path):
-    from campaign.submissions import Submission, read_submissions, record_submission
+    from campaign.scheduling.submissions import Submission, read_submissions, record_submission
     layout = fake_campaign(tmp_path / "camp")
     first = Submission("slurm", "12", 1, "jobs/submit-1.sh", "2024-01-01T00:00:00+00:00", {0: "a", 3: "d"},
                        {"ranks": 1})

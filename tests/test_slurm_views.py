@@ -13,13 +13,13 @@ from pathlib import Path
 import pytest
 
 from campaign import shell
-from campaign.backends.base import SchedulerView
-from campaign.backends.slurm import (SlurmBackend, TaskRecord, merge_records, parse_config, parse_jobcomp,
+from campaign.scheduling.backends.base import SchedulerView
+from campaign.scheduling.backends.slurm import (SlurmBackend, TaskRecord, merge_records, parse_config, parse_jobcomp,
                                      parse_sbatch_job_id, parse_scontrol_jobs, parse_squeue, state_word)
 from campaign.errors import RunError
 from campaign.layout import CampaignLayout
-from campaign.state import RunState
-from campaign.submissions import Submission, record_submission
+from campaign.running.state import RunState
+from campaign.scheduling.submissions import Submission, record_submission
 
 SQUEUE = """\
 1|2|CANCELLED|None
@@ -215,8 +215,8 @@ def test_no_submission_means_no_scheduler_call(tmp_path, fake_slurm):
 def test_check_refuses_an_array_above_max_array_size(tmp_path, fake_slurm):
     """Arrays split by the base class never pass MaxArraySize; a scheduler whose own ``arrays`` does is
     refused before anything is written or queued."""
-    from campaign.backends.base import JobArray
-    from campaign.cluster import SubmitOptions
+    from campaign.scheduling.backends.base import JobArray
+    from campaign.scheduling.profile import SubmitOptions
 
     class OneArray(SlurmBackend):
         def arrays(self, layout, tasks, options, limits):
@@ -233,9 +233,10 @@ def test_check_refuses_an_array_above_max_array_size(tmp_path, fake_slurm):
 def test_only_failed_settles_a_running_state_whose_task_timed_out(tmp_path, fake_slurm, monkeypatch):
     """A task killed at its time limit (or with its node) leaves ``running`` on node-3; the resubmitted
     task must not find it "running elsewhere", so submit records the end the runner could not."""
-    from campaign.state import read_state, write_state
-    from campaign.submissions import read_submissions
-    from campaign.submit import submit_campaign
+    from campaign.running.state import write_state
+    from campaign.running.recovery import read_state
+    from campaign.scheduling.submissions import read_submissions
+    from campaign.scheduling.submit import submit_campaign
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     layout = campaign_with_submissions(tmp_path / "camp")
     write_state(layout.run("r0"), RunState(run_id="r0", state="running", attempt=1, host="node-3", runner_pid=5))
@@ -271,7 +272,7 @@ def test_only_failed_settles_a_running_state_whose_task_timed_out(tmp_path, fake
     ("running", None, "running", "running"),
 ])
 def test_merge_views(own, cause, view, shown):
-    from campaign.status import merge_views
+    from campaign.scheduling.status import merge_views
     state = RunState(run_id="r", state=own, cause=cause)
     merged = merge_views({"r": state}, {"r": SchedulerView("r", view, "9_0", f"SLURM 9_0 {view.upper()}")})
     assert merged["r"].state == shown
@@ -303,7 +304,7 @@ def test_views_of_an_array_with_an_offset_and_of_tasks_cancelled_while_pending(t
 
 def test_scheduler_json_of_schema_1_reads_with_offset_0(tmp_path):
     import json
-    from campaign.submissions import read_submissions
+    from campaign.scheduling.submissions import read_submissions
     (tmp_path / "manifest.csv").write_text("run_id\nr0\n")
     (tmp_path / "scheduler.json").write_text(json.dumps({"schema": 1, "submissions": [
         {"backend": "slurm", "job_id": "7", "number": 1, "script": "jobs/submit-1.sh", "submitted_at": "",

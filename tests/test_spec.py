@@ -7,8 +7,8 @@ import tomllib
 import pytest
 
 from campaign.errors import SpecError
-from campaign.parameters import BY_KEY, PARAMETERS, PRESETS
-from campaign.spec import example_spec_text, load_spec, parse_spec
+from campaign.planning.parameters import BY_KEY, PARAMETERS, PRESETS
+from campaign.planning.spec import example_spec_text, load_spec, parse_spec
 
 GRID = {"amplitude_mm": [0.25, 0.39], "frequency_hz": [28], "section_mm2": [90]}
 

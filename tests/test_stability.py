@@ -13,12 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from campaign.cli import main
+from cli.campaign import main
 from campaign.layout import CampaignLayout
-from campaign.parameters import BY_KEY
-from campaign.progress import ThermoTail
-from campaign.state import DONE, FAILED, read_state
-from campaign.verdict import SHAKING_KINETIC_ENERGY_LIMIT, RunScales, judge
+from campaign.planning.parameters import BY_KEY
+from campaign.running.thermo import ThermoTail
+from campaign.running.state import DONE, FAILED
+from campaign.running.recovery import read_state
+from campaign.running.verdict import SHAKING_KINETIC_ENERGY_LIMIT, RunScales, judge
 
 #: the modulus of the stability map (docs/fidelity/smoke.toml): at 2e6 Pa seed 0 loses grains at 1.1 t_R too
 LADDER = ('preset = "smoke"\nshake_s = 0.04\nyoungs_modulus_pa = 5e6\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n'
@@ -198,13 +199,13 @@ def test_a_layer_one_or_two_grains_deep_gets_no_friction():
 
 
 def test_a_rebuilt_state_is_judged_with_the_energy_checks_too(tmp_path):
-    # A done run whose state.json is damaged is judged again from its screen output (campaign.recovery): a
+    # A done run whose state.json is damaged is judged again from its screen output (campaign.running.recovery): a
     # blow-up that the runner would have failed as energy_blowup must not come back as done
     import json
 
     from campaign.layout import CampaignLayout
-    from campaign.recovery import rebuild_state
-    from campaign.state import DAMAGED
+    from campaign.running.recovery import rebuild_state
+    from campaign.running.state import DAMAGED
 
     paths = CampaignLayout(tmp_path).run("r")
     paths.dumps.mkdir(parents=True)

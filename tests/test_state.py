@@ -12,8 +12,9 @@ import psutil
 import pytest
 
 from campaign.layout import CampaignLayout
-from campaign.state import (DAMAGED, DONE, PLANNED, RUNNING, RunState, orphan_child_alive, own_identity, process_started,
-                            read_state, same_process_alive, stale_reason, write_state)
+from campaign.running.state import DAMAGED, DONE, PLANNED, RUNNING, RunState, write_state
+from campaign.running.hosts import orphan_child_alive, own_identity, process_started, same_process_alive, stale_reason
+from campaign.running.recovery import read_state
 
 
 @pytest.fixture

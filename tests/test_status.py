@@ -6,11 +6,11 @@ import re
 
 import pytest
 
-from campaign.backends.base import SchedulerView
-from campaign.cli import main
+from campaign.scheduling.backends.base import SchedulerView
+from cli.campaign import main
 from campaign.layout import CampaignLayout
-from campaign.state import RunState
-from campaign.status import merge_views, scheduler_views
+from campaign.running.state import RunState
+from campaign.scheduling.status import merge_views, scheduler_views
 
 
 def own(state: str, **fields) -> RunState:

@@ -228,7 +228,7 @@ def test_property_gamma_over_mu_times_beta_increases_strictly(q: float, factor: 
 
 
 def test_plot_beta_writes_a_png(tmp_path) -> None:
-    from postprocess.figures import plot_beta
+    from postprocess.figures.beta import plot_beta
     path = plot_beta(tmp_path / "fig" / "beta.png")
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000

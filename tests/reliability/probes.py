@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from campaign.cli import main as campaign_main
+from cli.campaign import main as campaign_main
 from campaign.layout import CampaignLayout
 from specs import write_spec
 
@@ -37,7 +37,7 @@ def dump_fingerprint(layout: CampaignLayout, run_id: str) -> dict[str, tuple[int
 def spreading_campaign(factory: pytest.TempPathFactory) -> CampaignLayout:
     """Two smoke runs (a = 0.39 and 0.5 mm) planned, run and postprocessed by the real tools (~20 s), once."""
     if "spreading" not in _MADE:
-        from postprocess.cli import main as postprocess_main
+        from cli.postprocess import main as postprocess_main
         folder = factory.mktemp("spreading")
         spec = write_spec(folder, SPREADING_GRID, **SPREADING_SMOKE)
         assert campaign_main(["plan", str(spec), "--out", str(folder / "camp")]) == 0

@@ -21,12 +21,12 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from campaign.cli import main as campaign
+from cli.campaign import main as campaign
 from campaign.layout import CampaignLayout
-from campaign.parameters import PARAMETERS
-from campaign.state import RunState
+from campaign.planning.parameters import PARAMETERS
+from campaign.running.state import RunState
 from conftest import plan_smoke
-from postprocess.cli import main as postprocess
+from cli.postprocess import main as postprocess
 
 pytestmark = pytest.mark.liggghts
 #: ``CAMPAIGN_FUZZ_EXAMPLES=2000`` hunts longer, with new random inputs each time; by default the suite runs the

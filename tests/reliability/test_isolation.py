@@ -17,11 +17,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from campaign.cli import main as campaign
+from cli.campaign import main as campaign
 from campaign.layout import CampaignLayout
-from campaign.state import read_state
+from campaign.running.recovery import read_state
 from conftest import plan_smoke
-from postprocess.cli import main as postprocess
+from cli.postprocess import main as postprocess
 from postprocess.spreading import USABLE_FLAGS
 from probes import spread  # noqa: F401 (fixture)
 

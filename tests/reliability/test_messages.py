@@ -19,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from campaign.cli import main as campaign
-from campaign.claims import claim_lock, holder_path
+from cli.campaign import main as campaign
+from campaign.running.claims import claim_lock, holder_path
 from campaign.layout import CampaignLayout
-from campaign.progress import ThermoTail
-from campaign.state import read_state
-from campaign.verdict import judge
+from campaign.running.thermo import ThermoTail
+from campaign.running.recovery import read_state
+from campaign.running.verdict import judge
 from conftest import SHORT_SMOKE, plan_smoke
 from specs import write_spec
 
@@ -76,12 +76,12 @@ def test_a_launcher_that_cannot_find_its_program_is_missing_program_and_retaken(
     screen.write_text("stdbuf: failed to run command 'liggghts': No such file or directory\n")
     verdict = judge(exit_code=127, tail=ThermoTail.last_bytes(screen), n_steps=1000, grains_expected=None)
     assert verdict.cause == "missing_program" and "was not found (exit code 127)" in verdict.reason
-    from campaign.state import RETAKEN_CAUSES
+    from campaign.running.state import RETAKEN_CAUSES
     assert "missing_program" in RETAKEN_CAUSES
 
 
 def _runner(layout: CampaignLayout, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "campaign.cli", "run", str(layout.root), *extra],
+    return subprocess.Popen([sys.executable, "-m", "cli.campaign", "run", str(layout.root), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

@@ -15,9 +15,9 @@ import tracemalloc
 
 import pytest
 
-from campaign.cli import main as campaign
-from campaign.estimate import DUMP_BYTES_PER_GRAIN, DUMP_HEADER_BYTES
-from campaign.plan import plan_campaign
+from cli.campaign import main as campaign
+from campaign.planning.estimate import DUMP_BYTES_PER_GRAIN, DUMP_HEADER_BYTES
+from campaign.planning.plan import plan_campaign
 from conftest import SHORT_SMOKE, plan_smoke
 from specs import SMOKE_GRID, write_spec
 
@@ -107,8 +107,8 @@ def test_a_grid_too_large_for_memory_is_refused_before_it_is_built(tmp_path):
     script = textwrap.dedent(f"""\
         import resource, sys
         import psutil
-        import campaign.plan  # everything the planner imports, before the limit is set
-        from campaign.cli import main
+        import campaign.planning.plan  # everything the planner imports, before the limit is set
+        from cli.campaign import main
         vms = psutil.Process().memory_info().vms
         resource.setrlimit(resource.RLIMIT_AS, (vms + 300_000_000, resource.RLIM_INFINITY))
         sys.exit(main(["plan", {str(spec)!r}, "--out", {str(tmp_path / "camp")!r}]))
@@ -142,7 +142,7 @@ def test_a_large_grid_is_planned_streaming(tmp_path):
 
 def test_every_limit_is_named_and_yes_plans_past_them(tmp_path):
     from campaign.errors import SpecError
-    from campaign.estimate import PlanTotals, check_limits
+    from campaign.planning.estimate import PlanTotals, check_limits
     totals = PlanTotals(runs=3, core_seconds=3600 * 12_000, dump_files=10, other_files=15, dump_bytes=2e11)
     with pytest.raises(SpecError, match=r"^the plan of 3 runs would need 200 GB of output \(limit 100 GB; [\d.]+ .B "
                                         r"free on the disk of \S+\); ~12,000 core-hours \(limit 10,000\); nothing was "

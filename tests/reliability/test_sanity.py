@@ -14,12 +14,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from campaign.cli import main as campaign
-from campaign.state import read_state
+from cli.campaign import main as campaign
+from campaign.running.recovery import read_state
 from conftest import plan_smoke, scale_timestep
 from physics import continuum
 from physics.grid import cell_centres
-from postprocess.cli import main as postprocess
+from cli.postprocess import main as postprocess
 from specs import write_spec
 
 A_MM, F_HZ, S_M2 = 0.39, 28.0, 90e-6

@@ -32,4 +32,4 @@ case "${TASK_INDEX}" in
   *) echo "campaign: task ${TASK_INDEX} is not part of this submission" >&2; exit 2 ;;
 esac
 echo "campaign: task ${TASK_INDEX} (${RUN_ID}) of /scratch/sand/camp on $(hostname) at $(date -Is)"
-exec /opt/venv/bin/python -m campaign.cli run /scratch/sand/camp --ranks 4 --retry-failed --task-index "${TASK_INDEX}" --expect-run-id "${RUN_ID}"
+exec /opt/venv/bin/python -m cli.campaign run /scratch/sand/camp --ranks 4 --retry-failed --task-index "${TASK_INDEX}" --expect-run-id "${RUN_ID}"

@@ -1,0 +1,111 @@
+"""The basal friction the planner and ``campaign predict`` assume, and where it comes from.
+
+The threshold of spreading is ``Gamma = mu_eff``, not the contact coefficient ``tray_friction``:
+with the default contacts the DEM gives mu_eff 0.64-0.75 (demo, a = 0.30-0.50 mm at 28 Hz), above
+``tray_friction = 0.6``. So the assumed ``mu`` is, in this order:
+
+1. ``expected_mu`` of the spec, when it is set (it changes no deck and no run id);
+2. measured: the median ``mu_eff`` of the campaign's runs that have one (``results/runs.csv``, rows
+   with a finite ``mu_eff``, i.e. flags ok, not_linear, compacting) at this run's driving point
+   (every parameter but the seed), else at the nearest measured point in ``Gamma``;
+3. :data:`DEFAULT_EXPECTED_MU` = 0.70, the DEM's mu_eff with the default contacts (demo: 0.64,
+   0.68, 0.75 at Gamma = 0.95, 1.23, 1.58; 24 seed replicates at Gamma = 1.23: 0.68 +/- 0.02).
+
+:class:`ExpectedFriction` carries the value and a sentence saying which of these it is; every
+message that uses it quotes that sentence.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from campaign.errors import CampaignError
+from campaign.layout import CampaignLayout
+from campaign.planning.parameters import PARAMETERS
+
+#: The friction assumed when the spec sets none and no run of the campaign measured one.
+DEFAULT_EXPECTED_MU = 0.70
+#: The parameters that make a driving point: all that enter the run id, except the seed.
+_POINT_KEYS = tuple(p.si_name for p in PARAMETERS if p.in_run_id and p.key != "seed")
+
+
+@dataclass(frozen=True)
+class ExpectedFriction:
+    """An assumed basal friction ``mu`` (dimensionless) and, in words, where it comes from."""
+
+    mu: float
+    source: str
+
+    def describe(self) -> str:
+        """``mu = 0.684 (median of 10 measured runs at this point, results/runs.csv)``."""
+        return f"mu = {self.mu:.3g} ({self.source})"
+
+
+@dataclass(frozen=True)
+class _Measured:
+    mu: float
+    gamma: float
+    point: tuple[Any, ...]
+    si: Mapping[str, Any]
+
+
+def _point(si: Mapping[str, Any]) -> tuple[Any, ...]:
+    return tuple(si.get(k) for k in _POINT_KEYS)
+
+
+def measured_runs(layout: CampaignLayout | None) -> list[_Measured]:
+    """The runs of results/runs.csv with a finite mu_eff (and a readable run.json); none without a table."""
+    if layout is None or not layout.results_table.is_file():
+        return []
+    try:
+        with layout.results_table.open(encoding="utf-8", newline="") as handle:
+            rows = list(csv.DictReader(handle))
+    except (OSError, csv.Error, UnicodeDecodeError):
+        return []
+    out = []
+    for row in rows:
+        try:
+            mu, gamma = float(row.get("mu_eff") or "nan"), float(row.get("gamma") or "nan")
+        except ValueError:
+            continue
+        if not (math.isfinite(mu) and math.isfinite(gamma)):
+            continue
+        try:
+            si = layout.run(row["run_id"]).read_run_json().get("si", {})
+        except (CampaignError, KeyError, OSError, ValueError):
+            continue
+        out.append(_Measured(mu, gamma, _point(si), si))
+    return out
+
+
+def _median(values: list[float]) -> float:
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    return ordered[middle] if len(ordered) % 2 else 0.5 * (ordered[middle - 1] + ordered[middle])
+
+
+def _runs(n: int) -> str:
+    return f"{n} measured run{'s' if n != 1 else ''}"
+
+
+def expected_friction(si: Mapping[str, Any], gamma: float, measured: list[_Measured]) -> ExpectedFriction:
+    """The friction to assume for one run (``si``: its parameters in SI; ``gamma``: its Gamma).
+
+    See the module docstring for the order; ``measured`` is :func:`measured_runs` of the campaign.
+    """
+    value = si.get("expected_mu")
+    if value is not None:
+        return ExpectedFriction(float(value), "expected_mu in the spec")
+    if measured:
+        here = [m.mu for m in measured if m.point == _point(si)]
+        if here:
+            return ExpectedFriction(_median(here), f"median of {_runs(len(here))} at this point, results/runs.csv")
+        nearest = min(measured, key=lambda m: abs(math.log(m.gamma / gamma)) if gamma > 0 else 0.0)
+        there = [m.mu for m in measured if m.point == nearest.point]
+        where = (f"Gamma = {nearest.gamma:.3g}, a = {float(nearest.si['amplitude_m']) * 1e3:g} mm, "
+                 f"f = {float(nearest.si['frequency_hz']):g} Hz, S = {float(nearest.si['section_m2']) * 1e6:g} mm2")
+        return ExpectedFriction(_median(there), f"median of {_runs(len(there))} at the nearest measured point, "
+                                                f"{where}, results/runs.csv")
+    return ExpectedFriction(DEFAULT_EXPECTED_MU, "the default; no run of this campaign has a mu_eff yet")

@@ -1,0 +1,39 @@
+"""The ``campaign`` command line: one module per subcommand, each parsing its arguments and calling one
+library function, nothing more.
+
+``main(argv)`` is callable from tests and returns the exit code: 0 success, 1 a run failed,
+2 bad input (a :class:`~campaign.errors.SpecError` or :class:`~campaign.errors.LayoutError`).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from campaign.errors import CampaignError
+from campaign.exits import exit_with
+from cli.campaign import cancel, init, ladder, plan, predict, run, status, submit
+
+#: the subcommands, in the order ``campaign --help`` lists them; each module has ``register(sub)``
+SUBCOMMANDS = (init, plan, run, status, submit, cancel, ladder, predict)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in SUBCOMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        code = args.run(args)
+        sys.stdout.flush()  # a closed pipe shows here, where it is handled, not at interpreter exit
+        return code
+    except (CampaignError, OSError) as exc:  # OSError: `campaign status DIR | head`, a path that cannot be used
+        return exit_with(f"campaign {args.command}", exc)
+
+
+__all__ = ["main"]
