@@ -21,19 +21,16 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomli_w
-
 from campaign import atomic
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import BY_KEY
-from campaign.planning.plan import PlanSummary, plan_campaign
+from campaign.planning.plan import PlanSummary, plan_spec
 from campaign.planning.predict import DEFAULT_MU, MU_MAX, MU_MIN
 from campaign.planning.scene import size_distribution
 from campaign.planning.spec import parse_spec, read_toml
@@ -152,10 +149,7 @@ def plan_ladder(spec_path: Path, request: LadderRequest, out_dir: Path) -> PlanS
                           str(spec_path))
     spec = parse_spec(doc, source=f"{spec_path} (as a ladder)")  # the knobs' study limits, before any file
     check_bin_widths(request, spec.fixed)
-    with tempfile.TemporaryDirectory(prefix="campaign-ladder-") as folder:
-        ladder_spec = Path(folder) / "ladder.toml"
-        ladder_spec.write_text(tomli_w.dumps(doc), encoding="utf-8")
-        summary = plan_campaign(ladder_spec, out_dir)
+    summary = plan_spec(spec, out_dir, source=f"{spec_path} (as a ladder)")
     layout = CampaignLayout(out_dir)
     record = json.dumps(request.record(), indent=2) + "\n"  # knobs in the order given
     atomic.write_if_changed(layout.ladder_record, record)

@@ -15,7 +15,7 @@ import csv
 import io
 import json
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -32,7 +32,7 @@ from campaign.planning.parameters import BY_KEY, PARAMETERS, is_active
 from campaign.planning.render import render, templates_sha256
 from campaign.planning.scene import Scene, build_scene, study_overrides, to_si
 from campaign.shell import liggghts_version
-from campaign.planning.spec import Spec, load_spec, run_parameter_hash
+from campaign.planning.spec import Spec, load_spec, parse_spec, run_parameter_hash
 from campaign.running.recovery import read_state
 from physics.theory import gamma
 
@@ -208,15 +208,26 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def plan_campaign(spec_path: Path, out_dir: Path, *, yes: bool = False) -> PlanSummary:
-    """Plan ``spec_path`` into ``out_dir`` (see the module docstring for what is kept and written).
+    """Plan the spec file ``spec_path`` into ``out_dir`` (:func:`plan_spec`)."""
+    return plan_spec(load_spec(spec_path), out_dir, yes=yes, spec_path=Path(spec_path))
 
-    Raises :class:`SpecError` before anything is written for a bad spec, a grid too large for memory, or,
+
+def plan_spec(spec: Spec | Mapping[str, Any], out_dir: Path, *, yes: bool = False, spec_path: Path | None = None,
+              source: str = "the spec") -> PlanSummary:
+    """Plan ``spec`` into ``out_dir`` (see the module docstring for what is kept and written).
+
+    ``spec`` is a parsed :class:`~campaign.planning.spec.Spec` or a spec document held in memory (the dict a
+    spec file's TOML reads as: top-level keys, ``[grid]``, optionally ``[ladder]``; checked as a file would be,
+    its errors naming ``source``). ``spec_path`` is the file it was read from, if any: a plan never writes over
+    it. Raises :class:`SpecError` before anything is written for a bad spec, a grid too large for memory, or,
     unless ``yes``, a plan above the limits of :mod:`campaign.planning.estimate` (files, bytes, core-hours).
     """
-    spec = load_spec(spec_path)
+    if not isinstance(spec, Spec):
+        spec = parse_spec(dict(spec), source=source)
+    where = str(spec_path) if spec_path is not None else source
     if Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise SpecError(f"--out {out_dir} is a file, not a campaign folder; choose a folder (it is created if missing)")
-    check_memory(spec.n_runs(), str(spec_path))
+    check_memory(spec.n_runs(), where)
     layout = CampaignLayout(out_dir)
     throughput = measured_throughput(layout)
     summary = PlanSummary(out_dir=Path(out_dir), runs=[])
@@ -230,7 +241,7 @@ def plan_campaign(spec_path: Path, out_dir: Path, *, yes: bool = False) -> PlanS
         old_ids = set()
         summary.warnings.append(f"the old manifest could not be read ({exc}); it is replaced by this plan")
     # Everything is valid: write; never over the spec being read (`plan X/spec.toml --out X`)
-    if _same_file(Path(spec_path), layout.spec):
+    if spec_path is not None and _same_file(spec_path, layout.spec):
         if layout.spec.read_text(encoding="utf-8") != spec.to_toml():
             summary.warnings.append(f"{layout.spec} is the spec you gave, so it is left as you wrote it (not "
                                     f"replaced by the resolved spec, every default filled in, that a plan writes "
@@ -309,4 +320,4 @@ def print_plan_summary(summary: PlanSummary, out: TextIO | None = None, err: Tex
 
 
 __all__ = ["BY_KEY", "PlanSummary", "build_runs", "iter_runs", "make_run_id", "manifest_text", "plan_campaign",
-           "print_plan_summary", "survey"]
+           "plan_spec", "print_plan_summary", "survey"]
