@@ -1,8 +1,9 @@
-"""``campaign ladder`` as one study: plan the ladder, run what is not done, analyse it.
+"""``campaign ladder`` as one study: plan the ladder, run what is not done and wait for it, analyse it.
 
 The command line (:mod:`cli.campaign.ladder`) parses the words into a
 :class:`~studies.ladder.LadderRequest` and calls :func:`run_ladder`; the steps are
-:func:`studies.ladder.plan_ladder`, :func:`campaign.running.pool.run_campaign` and
+:func:`studies.ladder.plan_ladder`, :func:`studies.waiting.run_and_wait` (here in the foreground, or through a
+backend: ``--backend slurm`` submits, waits and analyses in one command) and
 :func:`studies.ladder_analysis.analyse_ladder`.
 """
 from __future__ import annotations
@@ -10,13 +11,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from campaign.layout import CampaignLayout
 from campaign.planning.plan import PlanSummary
-from campaign.running.pool import run_campaign
 from campaign.running.progress import Reporter
 from studies.ladder import LadderRequest, plan_ladder
 from studies.ladder_analysis import LadderResult, analyse_ladder
+from studies.waiting import run_and_wait
 
 Say = Callable[[str], None]
 
@@ -31,21 +33,18 @@ class LadderStudy:
 
 def run_ladder(spec_path: Path, request: LadderRequest, out_dir: Path, *, plan_only: bool = False,
                jobs: int | None = None, ranks: int = 1, reporter: Reporter | None = None,
-               say: Say = print, planned: Callable[[PlanSummary], None] | None = None) -> LadderStudy:
+               say: Say = print, planned: Callable[[PlanSummary], None] | None = None,
+               backend: str | None = None, **submit_options: Any) -> LadderStudy:
     """Plan the ladder into ``out_dir`` (``planned`` is shown the plan at once); unless ``plan_only``, run its
-    unfinished runs here (not when the folder was submitted to a scheduler: those runs are its) and analyse
-    what is done."""
+    unfinished runs (here, or through ``backend`` with ``submit_options``: :func:`studies.waiting.run_and_wait`),
+    wait until they have ended, and analyse what is done."""
     summary = plan_ladder(spec_path, request, out_dir)
     if planned is not None:
         planned(summary)
     layout = CampaignLayout(out_dir)
     if plan_only:
         return LadderStudy(summary, None)
-    if layout.scheduler.is_file():
-        say(f"{out_dir} was submitted to a scheduler (scheduler.json): nothing is run here; "
-            f"`campaign status {out_dir}` shows the runs, and what is done is analysed now")
-    else:
-        run_campaign(layout, jobs=jobs, ranks=ranks, reporter=reporter)
+    run_and_wait(layout, backend=backend, jobs=jobs, ranks=ranks, reporter=reporter, say=say, **submit_options)
     return LadderStudy(summary, analyse_ladder(layout, progress=None))
 
 

@@ -114,8 +114,28 @@ def test_a_ladder_planned_for_slurm_is_submitted_and_then_analysed(slurm_cluster
     capsys.readouterr()
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "was submitted to a scheduler (scheduler.json): nothing is run here" in out
+    assert "was submitted to a scheduler (scheduler.json): its runs are followed there, not run here" in out
     table = pd.read_csv(layout.ladder_table)
     assert list(table["knob"]) == ["timestep_rayleigh_fraction"] * 2 + ["model"] * 2
     assert (table.loc[table["knob"] != "model", "replicates"] == 1).all()
+
+
+@pytest.mark.slurm
+@pytest.mark.liggghts
+def test_a_ladder_with_backend_slurm_plans_submits_waits_and_analyses_in_one_command(slurm_cluster, tmp_path, capsys):
+    (tmp_path / "base.toml").write_text(BASE)
+    argv = ["ladder", str(tmp_path / "base.toml"), "--point", "0.39,28,10", "--knob",
+            "timestep_rayleigh_fraction=0.35", "--replicates", "1", "--out", str(tmp_path / "lad"),
+            "--backend", "slurm"]
+    assert main(argv) == 0
+    layout = CampaignLayout(tmp_path / "lad")
+    (submission,) = read_submissions(layout)
+    assert submission.backend == "slurm" and sorted(submission.tasks.values()) == sorted(layout.run_ids())
+    assert all(read_state(layout.run(r)).state == DONE for r in layout.run_ids())  # waited for every run
+    table = pd.read_csv(layout.ladder_table)
+    assert list(table["knob"]) == ["timestep_rayleigh_fraction"] * 2 + ["model"] * 2
+    assert table.loc[table["knob"] != "model", "mu_eff"].between(0.4, 1.1).all()
+    capsys.readouterr()
+    assert main(argv) == 0  # run again: nothing is queued, the analysis is the same
+    assert len(read_submissions(layout)) == 1
     assert all(math.isfinite(v) for v in table["core_s"])

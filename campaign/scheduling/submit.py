@@ -23,7 +23,7 @@ from filelock import FileLock, Timeout
 from campaign.scheduling.backends import get_backend
 from campaign.scheduling.backends.base import Scheduler
 from campaign.scheduling.profile import find_profile, resolve_options, with_scheduler
-from campaign.errors import RunError, SpecError
+from campaign.errors import RunError
 from campaign.layout import CampaignLayout
 from campaign.running.claims import claim_lock
 from campaign.running.state import FAILED, RETAKEN_CAUSES, RUNNING, write_state
@@ -39,16 +39,18 @@ RETRYABLE = ("failed", "cancelled", "timeout")
 # --- which runs to submit ----------------------------------------------------------------------------
 
 def select_runs(run_ids: Iterable[str], states: Mapping[str, str], only_failed: bool,
-                causes: Mapping[str, str | None] | None = None) -> list[str]:
+                causes: Mapping[str, str | None] | None = None, retake_cancelled: bool = False) -> list[str]:
     """The runs a submission takes: ``planned`` ones and the ``failed`` ones whose own ``causes`` say they
     were not at fault (``interrupted``, ``missing_deck``: the rule of a local ``campaign run``,
-    :data:`campaign.running.state.RETAKEN_CAUSES`), or with ``only_failed`` the failed, cancelled and timed-out
-    ones. Never a done, running or queued run."""
+    :data:`campaign.running.state.RETAKEN_CAUSES`), with ``retake_cancelled`` (a study sending its runs again)
+    the ``cancelled`` ones too, or with ``only_failed`` the failed, cancelled and timed-out ones. Never a done,
+    running or queued run."""
     if only_failed:
         return [r for r in run_ids if states.get(r, "planned") in RETRYABLE]
     causes = causes or {}
     return [r for r in run_ids if states.get(r, "planned") == "planned"
-            or states.get(r) == "failed" and causes.get(r) in RETAKEN_CAUSES]
+            or states.get(r) == "failed" and causes.get(r) in RETAKEN_CAUSES
+            or retake_cancelled and states.get(r) == "cancelled"]
 
 
 def campaign_rows(layout: CampaignLayout, backend: Scheduler | None) -> dict[str, RunStatus]:
@@ -144,8 +146,11 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
                     throttle: int | None = None, account: str | None = None,
                     extra_args: list[str] | None = None, dry_run: bool = False,
                     only_failed: bool = False, chunk_size: int | None = None, max_submit_jobs: int | None = None,
-                    wait: bool = True, report: Callable[[str], None] | None = None) -> SubmitResult:
-    """Submit the unfinished runs of the campaign in ``directory`` (see the module docstring).
+                    wait: bool = True, report: Callable[[str], None] | None = None,
+                    only: Iterable[str] | None = None, retake_cancelled: bool = False) -> SubmitResult:
+    """Submit the unfinished runs of the campaign in ``directory`` (see the module docstring); with ``only``,
+    those of these runs, and with ``retake_cancelled`` the cancelled ones among them too (a study's runs:
+    :func:`campaign.scheduling.execution.execute`).
 
     Command-line values override the cluster profile's (:func:`campaign.scheduling.profile.resolve_options`).
     ``report`` gets a line for each job array as it is queued, or while it waits for room in the
@@ -157,8 +162,6 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
                               throttle=throttle, account=account, extra_args=extra_args, dry_run=dry_run,
                               chunk_size=chunk_size, max_submit_jobs=max_submit_jobs)
     name = with_scheduler(profile, scheduler)
-    if name == "local":
-        raise SpecError("--scheduler local does not queue jobs; run the campaign with: campaign run DIR")
     backend = get_backend(name, profile=profile)
     if not dry_run and not backend.is_present():
         raise RunError(f"scheduler {name!r} is not available here (its commands are not on PATH); "
@@ -168,8 +171,10 @@ def submit_campaign(directory: Path, *, scheduler: str | None = None, profile_pa
         with nullcontext() if dry_run else FileLock(str(layout.scheduler_lock)).acquire(timeout=60):
             rows = campaign_rows(layout, backend if backend.is_present() else None)
             states = {r: row.state for r, row in rows.items()}
-            run_ids = select_runs(list(states), states, only_failed,
-                                  {r: row.own.cause if row.own is not None else None for r, row in rows.items()})
+            chosen = set(only) if only is not None else None
+            run_ids = select_runs([r for r in states if chosen is None or r in chosen], states, only_failed,
+                                  {r: row.own.cause if row.own is not None else None for r, row in rows.items()},
+                                  retake_cancelled)
             counts = dict(Counter(states.values()))
             if not run_ids:
                 return SubmitResult([], [], "", counts, dry_run, name)

@@ -32,16 +32,28 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the friction the continuum rung assumes (default: campaign predict's, 0.7)")
     p.add_argument("--tolerance", type=float, default=0.05,
                    help="relative error in mu_eff a chosen default may make (default 0.05)")
-    p.add_argument("--jobs", type=int, default=None, help="runs at a time (default: cores / ranks)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="runs at a time (default: cores / ranks; with --backend, the throttle)")
     p.add_argument("--ranks", type=int, default=1, help="MPI ranks per run")
+    p.add_argument("--backend", default=None, metavar="NAME",
+                   help="send the runs to a backend (slurm, local: a detached job here), wait for them and analyse, "
+                        "in one command; default: run them here in the foreground")
+    p.add_argument("--partition", default=None, help="with --backend slurm: the partition")
+    p.add_argument("--time", dest="time_limit", default=None, metavar="HH:MM:SS",
+                   help="with --backend slurm: the time limit per run")
+    p.add_argument("--profile", dest="profile_path", type=Path, default=None,
+                   help="with --backend: the cluster profile (default: DIR/cluster.toml, else "
+                        "~/.config/campaign/cluster.toml)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     request = make_request(args.point, args.knob, replicates=args.replicates, beyond_limits=args.beyond_limits,
                            mu=args.mu, tolerance=args.tolerance)
+    backend_options = {"partition": args.partition, "time_limit": args.time_limit, "profile_path": args.profile_path}
     study = run_ladder(args.spec, request, args.out, plan_only=args.plan_only, jobs=args.jobs, ranks=args.ranks,
-                       reporter=make_reporter(), say=print, planned=print_plan_summary)
+                       reporter=make_reporter(), say=print, planned=print_plan_summary, backend=args.backend,
+                       **({k: v for k, v in backend_options.items() if v is not None} if args.backend else {}))
     if study.result is None:
         print(f"planned the ladder in {args.out}: submit it with `campaign submit {args.out}`, then run this "
               f"command again (without --plan-only) to analyse it")

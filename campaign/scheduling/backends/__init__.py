@@ -21,6 +21,7 @@ def register_backend(name: str, target: str) -> None:
     _REGISTRY[name] = target
 
 
+register_backend("local", "campaign.scheduling.backends.local:LocalBackend")
 register_backend("slurm", "campaign.scheduling.backends.slurm:SlurmBackend")
 
 

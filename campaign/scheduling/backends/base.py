@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import ClassVar
 
 from campaign import atomic, shell
-from campaign.scheduling.chunks import ArrayLimits, index_ranges, split_into_chunks, split_throttle
+from campaign.scheduling.chunks import ArrayLimits, Chunk, index_ranges, split_into_chunks, split_throttle
 from campaign.scheduling.profile import ClusterProfile, SubmitOptions
 from campaign.errors import RunError
 from campaign.scheduling.jobscript import JobScript, campaign_command, render_job_script, task_command, task_indices
@@ -77,7 +77,8 @@ class JobArray:
 
     @property
     def indices(self) -> list[int]:
-        return [row - self.offset for row in sorted(self.tasks)]
+        """The array's task indices, in row order (those of its :class:`~campaign.scheduling.chunks.Chunk`)."""
+        return Chunk(self.tasks, self.offset).indices
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,8 @@ class Scheduler(ABC):
     template: ClassVar[str]
     #: the commands that must be on PATH to submit and to ask about jobs
     programs: ClassVar[tuple[str, ...]]
+    #: the shortest time (s) between two looks at the scheduler while a study waits (an execution handle)
+    poll_interval_s: ClassVar[float] = 0.0
 
     def __init__(self, profile: ClusterProfile | None = None, command: list[str] | None = None) -> None:
         self.profile = profile or ClusterProfile(source="no cluster profile")

@@ -284,6 +284,8 @@ class SlurmBackend(Scheduler):
     name = "slurm"
     template = "slurm.sh.j2"
     programs = ("sbatch", "squeue", "scontrol", "scancel")
+    #: a waiting study asks squeue at most this often (the runs' own state files are read every few seconds)
+    poll_interval_s = 15.0
 
     # --- the hooks of the submit flow ----------------------------------------------------------------
     def directives(self, layout: CampaignLayout, array: JobArray) -> list[str]:
