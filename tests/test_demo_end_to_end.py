@@ -105,7 +105,7 @@ def test_the_demo_friction_law_says_what_it_pins(demo):
     law = json.loads(layout.friction_law.read_text())
     assert len(law["mu_inf"]) == 2 and all(len(e["runs"]) == 2 for e in law["mu_inf"])
     assert law["noise"]["run_scatter_estimated"] is True  # two sections per condition
-    assert law["noise"]["frame_correlation"] > 0.8, "the README: the DEM's widths wobble slowly"
+    assert law["noise"]["frame_correlation"] > 0.8, "docs/results.md: the DEM's widths wobble slowly"
     for name in ("mu_0", "n_grains"):
         entry = law[name]
         assert entry["status"] == "fitted" or entry.get("reason"), entry

@@ -163,9 +163,9 @@ def test_the_ladders_base_specs_are_the_scenes_the_page_names():
     assert chosen.fixed["timestep_rayleigh_fraction"] == BY_KEY["timestep_rayleigh_fraction"].default
 
 
-def test_the_readme_gives_the_defaults_and_the_cost_the_page_does():
-    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
-    sentence = readme[readme.index("- Soft grains ("):]
+def test_scene_md_gives_the_defaults_and_the_cost_the_page_does():
+    scene = (DOCS / "scene.md").read_text(encoding="utf-8")
+    sentence = scene[scene.index("- Soft grains ("):]
     sentence = " ".join(sentence[:sentence.index("\n\n")].split())
     e_mpa = BY_KEY["youngs_modulus_pa"].default / 1e6
     assert f"Soft grains ({e_mpa:g} MPa" in sentence

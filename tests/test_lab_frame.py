@@ -57,7 +57,7 @@ def test_lab_tray_moves_as_a_cos_wt_minus_1_from_rest(tmp_path):
         worst = max(worst, float(np.abs(dx - a * (math.cos(omega * t) - 1.0)).max()))
         reach = max(reach, float(np.abs(dx).max()))
     print(f"tray motion: worst {worst / a:.2e} a, reach {reach / a:.5f} a")
-    # measured 1.27e-4 a: the 6 digits of dump mesh/stl (README, docs/liggghts-measured.md)
+    # measured 1.27e-4 a: the 6 digits of dump mesh/stl (docs/scene.md, docs/liggghts-measured.md)
     assert worst < 2e-4 * a, f"floor and end walls follow a(cos wt - 1) within {worst / a:.2e} a"
     assert reach == pytest.approx(2 * a, rel=1e-3), "over a period the tray reaches x = -2a"
 
@@ -107,6 +107,6 @@ def test_both_frames_spread_alike_and_move_alike_at_stroboscopic_frames(frames_c
     # the strobe velocity: 0.3 mm/s per run, 0.25 mm/s for the difference of 3-seed means; the old lab deck
     # (viblin phase pi/2, a tray that started at full speed) gave +54 against +20 mm/s
     assert velocity["tray"][0] > 0.01, "the layer moves forward relative to the tray at t = nT"
-    # the README's 19.5 and 19.1 mm/s (measured with one run at a time: 19.48 +- 0.27 and 19.12 +- 0.52)
+    # docs/scene.md's 19.5 and 19.1 mm/s (measured with one run at a time: 19.48 +- 0.27 and 19.12 +- 0.52)
     assert 0.018 < velocity["tray"][0] < 0.021 and 0.018 < velocity["lab"][0] < 0.021
     assert abs(velocity["lab"][0] - velocity["tray"][0]) < 1.0e-3

@@ -83,9 +83,39 @@ def test_readme_init_writes_every_key_with_its_unit_and_range(tmp_path):
         assert tomllib.loads(text)["preset"] == preset
 
 
-def test_readme_lists_the_campaign_figures_postprocess_draws():
+def test_results_md_lists_the_campaign_figures_postprocess_draws():
     from postprocess.figures.paper import FIGURES
-    bullet = re.search(r"^- `figures/`: (.*?)^- ", README.read_text(), re.S | re.M).group(1)
+    results = (README.parent / "docs" / "results.md").read_text()
+    bullet = re.search(r"^- `figures/`: (.*?)^- ", results, re.S | re.M).group(1)
     named = re.findall(r"\b(\d[a-d](?:-[a-d])?) \(", bullet)
     assert ["fig" + n.replace("-", "") for n in named] == list(FIGURES), named
     assert "PNG and SVG" in bullet
+
+
+def test_readme_links_every_page_of_docs_and_each_exists():
+    text = README.read_text()
+    linked = set(re.findall(r"\]\((docs/[\w.-]+)\)", text))
+    pages = {f"docs/{p.name}" for p in (README.parent / "docs").glob("*.md")}
+    assert pages <= linked, f"docs pages the README does not link: {sorted(pages - linked)}"
+    assert all((README.parent / path).is_file() for path in linked)
+
+
+def test_readme_first_screen_says_what_the_tool_does_and_gives_the_two_commands():
+    first_screen = "\n".join(README.read_text().splitlines()[:40])
+    assert "make demo" in first_screen and "make test" in first_screen
+    assert "campaign plan" in first_screen and "postprocess" in first_screen
+
+
+def test_readme_python_quick_start_plans_with_the_api(tmp_path, monkeypatch):
+    """The README's notebook lines: Campaign.plan plans the spec dict as `campaign plan` would (the rest, submit,
+    wait and the results, is docs/example.ipynb's, run by tests/test_notebook.py)."""
+    block = re.search(r"```python\n(.*?)```", README.read_text(), re.S).group(1)
+    planning = block[:block.index("camp.submit")]
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(planning, namespace)
+    camp = namespace["camp"]
+    assert len(camp.run_ids) == 2 and (tmp_path / "my-campaign" / "manifest.csv").is_file()
+    for name in ("submit", "postprocess", "runs", "follow", "friction_law", "frames"):
+        assert hasattr(type(camp), name), name
+    assert ".states()" in block and ".cancel()" in block

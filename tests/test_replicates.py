@@ -121,7 +121,7 @@ def low_rolling(tmp_path_factory: pytest.TempPathFactory) -> CampaignLayout:
 
 def test_rolling_friction_moves_mu_eff_far_beyond_the_seed_scatter(replicates: CampaignLayout,
                                                                    low_rolling: CampaignLayout) -> None:
-    """The README's numbers: mu_eff 0.644 (8 seeds, sd 0.008) at the default 0.2, 0.468 (3 seeds, sd 0.014) at 0.05."""
+    """docs/scene.md's numbers: mu_eff 0.644 (8 seeds, sd 0.008) at the default 0.2, 0.468 (3 seeds, sd 0.014) at 0.05."""
     default = np.array([float(r["mu_eff"]) for r in _rows(replicates.results_table)])
     low_rows = _rows(low_rolling.results_table)
     assert all(row["flag"] in USABLE_FLAGS for row in low_rows), [(r["seed"], r["flag"]) for r in low_rows]
