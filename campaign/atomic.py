@@ -26,6 +26,14 @@ def _current_umask() -> int:
 FILE_MODE = 0o666 & ~_current_umask()
 
 
+def _discard(tmp: str) -> None:
+    """Remove the temporary file of a write that failed (it may be gone already)."""
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+
+
 def write_bytes(path: Path, payload: bytes) -> None:
     """Write ``payload`` to ``path`` atomically, creating parent folders."""
     path = Path(path)
@@ -39,10 +47,7 @@ def write_bytes(path: Path, payload: bytes) -> None:
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        _discard(tmp)
         raise
 
 
@@ -57,10 +62,7 @@ def write_with(path: Path, write: Callable[[Path], None]) -> None:
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        _discard(tmp)
         raise
 
 

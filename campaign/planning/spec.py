@@ -165,6 +165,60 @@ def _g(value: float) -> str:
     return f"{value:g}"
 
 
+@dataclass(frozen=True)
+class _Axis:
+    """How the messages about one table of varied keys read: ``[grid]`` (runs) or ``[ladder]`` (rungs)."""
+
+    table: str
+    role: str
+    each: str
+    same: str
+
+
+GRID_AXIS = _Axis("grid", "a grid axis", "each value gives a run", "every value would give the same run")
+LADDER_AXIS = _Axis("ladder", "a rung", "each value is a rung", "every rung would be the base run")
+
+
+def _check_axis_key(source: str, axis: _Axis, key: str) -> None:
+    """Refuse a key of ``[grid]`` or ``[ladder]`` that is no spec key, or a cost-model figure that changes no run."""
+    if key not in BY_KEY:
+        raise SpecError(f"{source}: unknown {axis.table} key {axis.table}.{key}{_nearest(key, list(BY_KEY))}")
+    if not BY_KEY[key].in_run_id:
+        raise SpecError(f"{source}: {axis.table}.{key} cannot be {axis.role}: it is a cost-model figure that changes "
+                        f"no run; give one value at the top level ({key} = ...)")
+
+
+def _check_stage_on(source: str, axis: _Axis, key: str, grid: dict[str, list[Any]], fixed: dict[str, Any]) -> None:
+    """Refuse varying a key of a stage that is switched off (``precompaction_periods`` while ``precompaction`` is
+    ``'off'``): every value would make the same run."""
+    stage = BY_KEY[key].stage
+    if stage and key != stage and stage not in grid and fixed[stage] == "off":
+        others = BY_KEY[stage].choices[1:]
+        raise SpecError(f"{source}: {axis.table}.{key} varies the {stage} stage, which is off ({stage} = 'off'): "
+                        f"{axis.same}; set {stage} = {others[0]!r} (or another of "
+                        f"{', '.join(repr(c) for c in others)}), or drop {axis.table}.{key}")
+
+
+def _axis_values(source: str, axis: _Axis, key: str, values: Any, beyond_limits: bool = False) -> list[Any]:
+    """The checked values of one key of ``[grid]`` or ``[ladder]``: a list (one value is one), not empty, each in
+    its range (a stability study's ``beyond_limits`` in its study range), none given twice."""
+    if not isinstance(values, list):
+        values = [values]
+    if not values:
+        raise SpecError(f"{source}: {axis.table}.{key} is empty; give at least one value, "
+                        f"allowed {BY_KEY[key].range_text()}")
+    checked = [check_value(BY_KEY[key], v, f"{axis.table}.{key}[{i}]", beyond_limits=beyond_limits)
+               for i, v in enumerate(values)]
+    if len(set(checked)) != len(checked):
+        dup = next(v for v in checked if checked.count(v) > 1)
+        given = [values[i] for i, v in enumerate(checked) if v == dup]
+        how = "" if len(set(map(repr, given))) == 1 else (
+            f" (given as {' and '.join(map(repr, given))}: equal to {SIGNIFICANT_DIGITS} significant digits, "
+            f"the precision of the decks, so they make the same run)")
+        raise SpecError(f"{source}: {axis.table}.{key} lists {dup!r} twice{how}; {axis.each}, list it once")
+    return checked
+
+
 def parse_ladder(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
                  source: str) -> tuple[dict[str, list[Any]], tuple[str, ...]]:
     """The ``[ladder]`` table: each key's rung values other than its base value, and ``beyond_limits``."""
@@ -187,28 +241,12 @@ def parse_ladder(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
     for key, values in doc.items():
         if key == BEYOND_LIMITS:
             continue
-        if key not in BY_KEY:
-            raise SpecError(f"{source}: unknown ladder key ladder.{key}{_nearest(key, list(BY_KEY))}")
-        if not BY_KEY[key].in_run_id:
-            raise SpecError(f"{source}: ladder.{key} cannot be a rung: it is a cost-model figure that changes no "
-                            f"run; give one value at the top level ({key} = ...)")
+        _check_axis_key(source, LADDER_AXIS, key)
         if key in grid:
             raise SpecError(f"{source}: {key} is both a grid axis and a ladder key; a rung changes a key the grid "
                             f"keeps fixed: keep it in one of them")
-        stage = BY_KEY[key].stage
-        if stage and key != stage and stage not in grid and fixed[stage] == "off":
-            raise SpecError(f"{source}: ladder.{key} varies the {stage} stage, which is off ({stage} = 'off'): every "
-                            f"rung would be the base run; set {stage} = 'x' or 'z', or drop ladder.{key}")
-        if not isinstance(values, list):
-            values = [values]
-        if not values:
-            raise SpecError(f"{source}: ladder.{key} is empty; give at least one value, "
-                            f"allowed {BY_KEY[key].range_text()}")
-        checked = [check_value(BY_KEY[key], v, f"ladder.{key}[{i}]", beyond_limits=key in beyond)
-                   for i, v in enumerate(values)]
-        if len(set(checked)) != len(checked):
-            dup = next(v for v in checked if checked.count(v) > 1)
-            raise SpecError(f"{source}: ladder.{key} lists {dup!r} twice; each value is a rung, list it once")
+        _check_stage_on(source, LADDER_AXIS, key, grid, fixed)
+        checked = _axis_values(source, LADDER_AXIS, key, values, beyond_limits=key in beyond)
         ladder[key] = [v for v in checked if v != fixed[key]]
     return {k: v for k, v in ladder.items() if v}, tuple(k for k in beyond if ladder.get(k))
 
@@ -241,32 +279,11 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
             fixed[key] = check_value(BY_KEY[key], value, key)
     grid: dict[str, list[Any]] = {}
     for key, values in grid_doc.items():
-        if key not in BY_KEY:
-            raise SpecError(f"{source}: unknown grid key grid.{key}{_nearest(key, list(BY_KEY))}")
-        if not BY_KEY[key].in_run_id:
-            raise SpecError(f"{source}: grid.{key} cannot be a grid axis: it is a cost-model figure that changes no "
-                            f"run; give one value at the top level ({key} = ...)")
-        if not isinstance(values, list):
-            values = [values]
-        if not values:
-            raise SpecError(f"{source}: grid.{key} is empty; give at least one value, "
-                            f"allowed {BY_KEY[key].range_text()}")
-        checked = [check_value(BY_KEY[key], v, f"grid.{key}[{i}]") for i, v in enumerate(values)]
-        if len(set(checked)) != len(checked):
-            dup = next(v for v in checked if checked.count(v) > 1)
-            given = [values[i] for i, v in enumerate(checked) if v == dup]
-            how = "" if len(set(map(repr, given))) == 1 else (
-                f" (given as {' and '.join(map(repr, given))}: equal to {SIGNIFICANT_DIGITS} significant digits, "
-                f"the precision of the decks, so they make the same run)")
-            raise SpecError(f"{source}: grid.{key} lists {dup!r} twice{how}; each value gives a run, list it once")
-        grid[key] = checked
+        _check_axis_key(source, GRID_AXIS, key)
+        grid[key] = _axis_values(source, GRID_AXIS, key, values)
         fixed.pop(key, None)
     for key in grid:
-        stage = BY_KEY[key].stage
-        if stage and key != stage and stage not in grid and fixed[stage] == "off":
-            raise SpecError(f"{source}: grid.{key} varies the {stage} stage, which is off ({stage} = 'off'): every "
-                            f"value would give the same run; set {stage} = {BY_KEY[stage].choices[1]!r} (or another "
-                            f"of {', '.join(repr(c) for c in BY_KEY[stage].choices[1:])}), or drop grid.{key}")
+        _check_stage_on(source, GRID_AXIS, key, grid, fixed)
     n_runs = math.prod(len(v) for v in grid.values()) if grid else 0
     if n_runs == 0:
         raise SpecError(f"{source}: [grid] is empty; give at least amplitude_mm, frequency_hz, section_mm2")

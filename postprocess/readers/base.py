@@ -114,6 +114,21 @@ _AXES = ("x", "y", "z")
 _RANGE = re.compile(r"^(.*)\[(\d+)-(\d+)\]$")
 
 
+#: VTK cell types of one particle each: VTK_VERTEX, VTK_POLY_VERTEX
+POINT_CELL_TYPES = frozenset({1, 2})
+
+
+def cells_are_a_mesh(surface_cells: int, cell_types: np.ndarray | None, has_cell_data: bool,
+                     has_point_data: bool) -> bool:
+    """Whether a VTK file's cells are lines or surfaces (``dump mesh/...``), not one vertex per particle: it has
+    surface or line cells, or cell types other than vertices, or data on its cells and none on its points."""
+    if surface_cells:
+        return True
+    if cell_types is not None and len(cell_types):
+        return not set(np.unique(cell_types).tolist()) <= POINT_CELL_TYPES
+    return has_cell_data and not has_point_data
+
+
 def column_dtype(column: str) -> type:
     """int64 for LIGGGHTS' integer columns (``id``, ``type``, image flags ...), float64 for the others."""
     return np.int64 if column in INTEGER_COLUMNS else np.float64

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from campaign.errors import ReadError
+from postprocess.readers.base import cells_are_a_mesh
 
 MAGIC = b"# vtk DataFile"
 #: Legacy type names and their big-endian numpy types (``long`` is 8 bytes, as VTK writes it on Linux;
@@ -34,8 +35,6 @@ CELL_SECTIONS = ("VERTICES", "LINES", "POLYGONS", "TRIANGLE_STRIPS", "CELLS")
 #: A keyword line: a line whose first word starts with a letter and is not a number (nan, inf).
 _WORD_LINE = re.compile(rb"\n[ \t]*([A-Za-z_][^\s]*)")
 _NUMBER_WORDS = {b"nan", b"inf", b"infinity"}
-#: VTK cell types that are points: a particle dump, not a mesh.
-POINT_CELL_TYPES = {1, 2}
 
 
 class CutShort(Exception):
@@ -66,11 +65,8 @@ class LegacyData:
 
     def is_mesh(self) -> bool:
         """Whether the cells are surfaces or lines (``dump mesh/...``), not one vertex per particle."""
-        if any(self.cell_counts.get(kind, 0) for kind in ("LINES", "POLYGONS", "TRIANGLE_STRIPS")):
-            return True
-        if self.cell_types is not None and len(self.cell_types):
-            return not set(np.unique(self.cell_types).tolist()) <= POINT_CELL_TYPES
-        return bool(self.cell_data) and not self.point_data
+        surfaces = sum(self.cell_counts.get(kind, 0) for kind in ("LINES", "POLYGONS", "TRIANGLE_STRIPS"))
+        return cells_are_a_mesh(surfaces, self.cell_types, bool(self.cell_data), bool(self.point_data))
 
 
 class _Cursor:

@@ -19,12 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from campaign.errors import ReadError
+from postprocess.readers.base import cells_are_a_mesh
 
 MAGIC = b"<VTKFile"
 _TYPES = {"Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2", "Int32": "i4", "UInt32": "u4", "Int64": "i8",
           "UInt64": "u8", "Float32": "f4", "Float64": "f8"}
-#: VTK cell types that are points (vertex, poly-vertex): a particle dump, not a mesh.
-POINT_CELL_TYPES = {1, 2}
 
 
 @dataclass
@@ -41,11 +40,7 @@ class XmlData:
 
     def is_mesh(self) -> bool:
         """Whether the cells are lines or surfaces (a mesh), not one vertex per particle."""
-        if self.surface_cells:
-            return True
-        if self.cell_types is not None and len(self.cell_types):
-            return not set(np.unique(self.cell_types).tolist()) <= POINT_CELL_TYPES
-        return bool(self.cell_data) and not self.point_data
+        return cells_are_a_mesh(self.surface_cells, self.cell_types, bool(self.cell_data), bool(self.point_data))
 
 
 class _Decoder:
