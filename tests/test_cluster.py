@@ -53,7 +53,7 @@ def test_full_profile_reads_every_key(tmp_path):
     ({"modules": ["openmpi liggghts"]}, r"'openmpi liggghts' is not a module name"),
     ({"sbatch_args": ["qos=normal"]}, r"'qos=normal' is not an sbatch option"),
     ({"launcher": "srun"}, r"launcher = 'srun' is not supported; use one of 'mpirun'"),
-    ({"scheduler": "pbs"}, r"scheduler = 'pbs' is not a queueing backend; choose one of slurm"),
+    ({"scheduler": "pbs"}, r"scheduler = 'pbs' is not a queueing backend; choose one of local, slurm"),
     ({"ranks": 64, "cpus_per_node": 48}, r"ranks = 64 is above cpus_per_node = 48; a run must fit on one node"),
 ])
 def test_bad_profiles_are_refused_with_the_key_value_and_fix(doc, match):

@@ -55,7 +55,7 @@ def test_scheduler_views_come_from_the_backends_named_in_scheduler_json(tmp_path
     assert scheduler_views(layout) == ({}, [])
     layout.scheduler.write_text(json.dumps({"backend": "pbs"}))  # a scheduler this installation does not know
     assert scheduler_views(layout) == ({}, ["the pbs backend's view is left out: scheduler 'pbs' is not known; "
-                                            "choose one of slurm"])
+                                            "choose one of local, slurm"])
     layout.scheduler.write_text("{broken")
     views, notes = scheduler_views(layout)
     assert views == {} and "not valid JSON" in notes[0]
