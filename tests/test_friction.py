@@ -12,6 +12,7 @@ from cli.campaign import main
 from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, expected_friction, measured_runs
 from campaign.layout import CampaignLayout
 from campaign.planning.spec import load_spec
+from campaign.record import RunRecord
 from physics.theory import gamma
 from specs import write_spec
 
@@ -90,7 +91,7 @@ def test_the_spec_wins_over_measurements(tmp_path):
     layout = _planned(tmp_path, expected_mu=0.9)
     runs = _by_amplitude(layout)
     _results(layout, {runs[0.5][0]: 0.62})
-    si = layout.run(runs[0.5][0]).read_run_json()["si"]
+    si = RunRecord.read(layout.run(runs[0.5][0])).parameters
     friction = expected_friction(si, 1.16, measured_runs(layout))
     assert (friction.mu, friction.source) == (0.9, "expected_mu in the spec")
 

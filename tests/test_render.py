@@ -104,7 +104,7 @@ def test_frames_differ_only_in_the_tray_and_its_motion():
 def test_lab_frame_meshes_span_the_tray_and_its_end_walls():
     run = golden_runs()["lab"]
     si, derived = run.si, run.record["derived"]
-    half, ly = si["tray_length_m"] / 2, si["slice_width_m"]
+    half, ly = si.tray_length_m / 2, si.slice_width_m
     vertices = {name: [[float(v) for v in line.split()[1:]] for line in text.splitlines()
                        if line.strip().startswith("vertex")] for name, text in run.meshes.items()}
     floor, low, high = (sorted(map(tuple, vertices[n])) for n in ("floor", "wall_lo", "wall_hi"))
@@ -112,7 +112,7 @@ def test_lab_frame_meshes_span_the_tray_and_its_end_walls():
     assert {v[0] for v in low} == {-half} and {v[0] for v in high} == {half}
     assert {v[2] for v in low} == {v[2] for v in high} == {0.0, float(f"{derived['insert_height_m']:.12g}")}
     # the tray moves over [-L/2 - 2a, L/2]: inside the simulation box
-    assert derived["domain_m"]["xlo"] < -half - 2 * si["amplitude_m"] and derived["domain_m"]["xhi"] > half
+    assert derived["domain_m"]["xlo"] < -half - 2 * si.amplitude_m and derived["domain_m"]["xhi"] > half
 
 
 def test_one_environment_renders_decks_and_job_scripts_and_refuses_a_name_in_both(tmp_path, monkeypatch):

@@ -19,11 +19,12 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from campaign.errors import CampaignError
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import PARAMETERS
+from campaign.record import RunParameters, RunRecord
 
 #: The friction assumed when the spec sets none and no run of the campaign measured one.
 DEFAULT_EXPECTED_MU = 0.70
@@ -48,11 +49,12 @@ class _Measured:
     mu: float
     gamma: float
     point: tuple[Any, ...]
-    si: Mapping[str, Any]
+    si: RunParameters
 
 
-def _point(si: Mapping[str, Any]) -> tuple[Any, ...]:
-    return tuple(si.get(k) for k in _POINT_KEYS)
+def _point(si: RunParameters) -> tuple[Any, ...]:
+    si_block = si.as_si()
+    return tuple(si_block[k] for k in _POINT_KEYS)
 
 
 def measured_runs(layout: CampaignLayout | None) -> list[_Measured]:
@@ -73,7 +75,7 @@ def measured_runs(layout: CampaignLayout | None) -> list[_Measured]:
         if not (math.isfinite(mu) and math.isfinite(gamma)):
             continue
         try:
-            si = layout.run(row["run_id"]).read_run_json().get("si", {})
+            si = RunRecord.read(layout.run(row["run_id"])).parameters
         except (CampaignError, KeyError, OSError, ValueError):
             continue
         out.append(_Measured(mu, gamma, _point(si), si))
@@ -90,22 +92,21 @@ def _runs(n: int) -> str:
     return f"{n} measured run{'s' if n != 1 else ''}"
 
 
-def expected_friction(si: Mapping[str, Any], gamma: float, measured: list[_Measured]) -> ExpectedFriction:
+def expected_friction(si: RunParameters, gamma: float, measured: list[_Measured]) -> ExpectedFriction:
     """The friction to assume for one run (``si``: its parameters in SI; ``gamma``: its Gamma).
 
     See the module docstring for the order; ``measured`` is :func:`measured_runs` of the campaign.
     """
-    value = si.get("expected_mu")
-    if value is not None:
-        return ExpectedFriction(float(value), "expected_mu in the spec")
+    if si.expected_mu is not None:
+        return ExpectedFriction(float(si.expected_mu), "expected_mu in the spec")
     if measured:
         here = [m.mu for m in measured if m.point == _point(si)]
         if here:
             return ExpectedFriction(_median(here), f"median of {_runs(len(here))} at this point, results/runs.csv")
         nearest = min(measured, key=lambda m: abs(math.log(m.gamma / gamma)) if gamma > 0 else 0.0)
         there = [m.mu for m in measured if m.point == nearest.point]
-        where = (f"Gamma = {nearest.gamma:.3g}, a = {float(nearest.si['amplitude_m']) * 1e3:g} mm, "
-                 f"f = {float(nearest.si['frequency_hz']):g} Hz, S = {float(nearest.si['section_m2']) * 1e6:g} mm2")
+        where = (f"Gamma = {nearest.gamma:.3g}, a = {nearest.si.amplitude_m * 1e3:g} mm, "
+                 f"f = {nearest.si.frequency_hz:g} Hz, S = {nearest.si.section_m2 * 1e6:g} mm2")
         return ExpectedFriction(_median(there), f"median of {_runs(len(there))} at the nearest measured point, "
                                                 f"{where}, results/runs.csv")
     return ExpectedFriction(DEFAULT_EXPECTED_MU, "the default; no run of this campaign has a mu_eff yet")

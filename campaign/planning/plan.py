@@ -30,7 +30,8 @@ from campaign.errors import LayoutError, SpecError
 from campaign.planning.assumed_friction import expected_friction, measured_runs
 from campaign.planning.parameters import BY_KEY, PARAMETERS, is_active
 from campaign.planning.render import render, templates_sha256
-from campaign.planning.scene import Scene, build_scene, study_overrides, to_si
+from campaign.planning.scene import Scene, build_scene, study_overrides
+from campaign.record import RunParameters
 from campaign.shell import liggghts_version
 from campaign.planning.spec import Spec, load_spec, parse_spec, run_parameter_hash
 from campaign.running.recovery import read_state
@@ -50,7 +51,7 @@ class PlannedRun:
 
     run_id: str
     params: dict[str, Any]
-    si: dict[str, Any]
+    si: RunParameters
     scene: Scene
     deck: str
     #: the lab frame's tray meshes: name (campaign.layout.TRAY_MESHES) -> STL text; empty in the tray frame
@@ -103,7 +104,7 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
 
 
 def _scenes(spec: Spec, throughput: float | None,
-            measured: list[Any]) -> Iterator[tuple[str, dict[str, Any], dict[str, Any], Scene]]:
+            measured: list[Any]) -> Iterator[tuple[str, dict[str, Any], RunParameters, Scene]]:
     """Each run's id, parameters, SI parameters and scene, in grid order (a run id once); the spreading
     warnings assume the friction :func:`campaign.planning.assumed_friction.expected_friction` gives (the spec's
     ``expected_mu``, else the measured mu_eff)."""
@@ -113,8 +114,8 @@ def _scenes(spec: Spec, throughput: float | None,
         if run_id in seen:
             continue  # the same run again: a grid axis of a stage that this run has off
         seen.add(run_id)
-        si = to_si(params)
-        friction = expected_friction(si, float(gamma(si["amplitude_m"], si["frequency_hz"])), measured)
+        si = RunParameters.from_spec(params)
+        friction = expected_friction(si, float(gamma(si.amplitude_m, si.frequency_hz)), measured)
         yield run_id, params, si, build_scene(params, throughput=throughput, friction=friction)
 
 
@@ -130,13 +131,13 @@ def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float
     measured = measured_runs(layout) if measured is None else measured
     for run_id, params, si, scene in _scenes(spec, throughput, measured):
         derived = scene.derived_record()
-        context = {"run_id": run_id, "frame": si["frame"], "version": __version__, "si": si,
+        context = {"run_id": run_id, "frame": si.frame, "version": __version__, "si": si,
                    "derived": derived, "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
                    "basal_file": BASAL}
-        deck = render(FRAME_TEMPLATES[si["frame"]], context)
+        deck = render(FRAME_TEMPLATES[si.frame], context)
         meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
-                  for name in TRAY_MESHES} if si["frame"] == "lab" else {}
-        record = {"run_id": run_id, "parameters": params, "si": si, "derived": derived,
+                  for name in TRAY_MESHES} if si.frame == "lab" else {}
+        record = {"run_id": run_id, "parameters": params, "si": si.as_si(), "derived": derived,
                   "choices": scene.choices, "warnings": scene.warnings,
                   "provenance": {"spec_sha256": spec_sha, "package_version": __version__,
                                  "template_sha256": template_sha, "liggghts_version": ligg_version,
@@ -179,9 +180,9 @@ def manifest_header() -> list[str]:
 
 def manifest_row(run: PlannedRun) -> list[str]:
     """One run's manifest cells (stable text for stable input)."""
-    derived = run.record["derived"]
-    row = [run.run_id] + [run.si.get(c, derived.get(c)) for c in CORE_COLUMNS[1:]]
-    return [_cell(v) for v in row] + [_cell(run.si[c]) for c in manifest_header()[len(CORE_COLUMNS):]]
+    si_block, derived = run.si.as_si(), run.record["derived"]
+    row = [run.run_id] + [si_block.get(c, derived.get(c)) for c in CORE_COLUMNS[1:]]
+    return [_cell(v) for v in row] + [_cell(si_block[c]) for c in manifest_header()[len(CORE_COLUMNS):]]
 
 
 def manifest_text(runs: list[PlannedRun]) -> str:

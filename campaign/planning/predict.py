@@ -42,6 +42,7 @@ from campaign.atomic import write_text
 from campaign.errors import LayoutError, RunError, SpecError
 from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, ExpectedFriction, expected_friction, measured_runs
 from campaign.layout import PREDICTIONS, CampaignLayout
+from campaign.record import RunParameters, RunRecord
 from physics.continuum import (MEASURING_WINDOW_PERIODS, RECTANGLE_TRANSIENT_TAU, HeightArgument, SpreadingPrediction,
                                box_release_transient_s, rectangle_profile, required_shake_time_s, spread,
                                stable_time_step_s)
@@ -208,26 +209,32 @@ class RunPrediction:
         return bool(np.any(self.width_m[self.t_s <= self.planned_shake_s] > self.tray_length_m))
 
 
-def _si_value(si: dict[str, Any], key: str, run_id: str) -> float:
-    try:
-        value = float(si[key])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise LayoutError(f"run {run_id}: run.json has no usable si.{key}; plan the campaign again "
-                          f"(campaign plan)") from exc
+def _positive(value: float, name: str, run_id: str) -> float:
+    """``value`` of ``si.<name>``; :class:`LayoutError` unless it is a positive number."""
     if not math.isfinite(value) or value <= 0:
-        raise LayoutError(f"run {run_id}: si.{key} = {value!r} must be a positive number")
+        raise LayoutError(f"run {run_id}: si.{name} = {value!r} must be a positive number")
     return value
 
 
-def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU, mu_source: str = "the default",
+def _recorded(record: RunRecord) -> RunParameters:
+    """The record's parameters; :class:`LayoutError` naming the first of :data:`_SI_KEYS` its run.json lacks."""
+    for name in _SI_KEYS:
+        if name in record.defaulted:
+            raise LayoutError(f"run {record.run_id}: run.json has no usable si.{name}; plan the campaign again "
+                              f"(campaign plan)")
+    return record.parameters
+
+
+def predict_run(run_id: str, si: RunParameters, mu: float = DEFAULT_MU, mu_source: str = "the default",
                 budget_s: float = DEFAULT_BUDGET_S) -> RunPrediction:
-    """Predict one run from the ``si`` block of its run.json (see docs/run-json.md) with friction ``mu``.
+    """Predict one run from its parameters (run.json's ``si`` block, see docs/run-json.md) with friction ``mu``.
 
     A run expected to take more than ``budget_s`` seconds here, or that reaches the step limit the budget
-    allows, is returned :meth:`~RunPrediction.not_predicted` with the reason; a run.json without the
-    numbers it needs raises :class:`LayoutError`.
+    allows, is returned :meth:`~RunPrediction.not_predicted` with the reason; a run whose amplitude,
+    frequency, section, box width or shaking time is not a positive number raises :class:`LayoutError`.
     """
-    a, f, s, box, shake = (_si_value(si, key, run_id) for key in _SI_KEYS)
+    a, f, s, box, shake = (_positive(value, name, run_id) for name, value in zip(
+        _SI_KEYS, (si.amplitude_m, si.frequency_hz, si.section_m2, si.box_width_m, si.shake_s)))
     transient = box_release_transient_s(a, f, s, box, mu)
     required = required_shake_time_s(a, f, s, box, mu)
     duration = shake if math.isinf(required) else max(shake, required)
@@ -246,11 +253,10 @@ def predict_run(run_id: str, si: dict[str, Any], mu: float = DEFAULT_MU, mu_sour
                                                        f"{duration:.3g} s needs about {exc.steps_needed:,} time steps "
                                                        f"(limit {exc.max_steps:,}), {over}", shake, mu_source)
     slope = 0.0 if math.isinf(transient) else model.w3_slope_m3_s(start_s=transient)
-    tray = si.get("tray_length_m")
     return RunPrediction(run_id=run_id, mu_assumed=mu, mu_source=mu_source, w3_slope_m3_s=slope, transient_s=transient,
                          required_shake_s=required, planned_shake_s=shake, enough_shaking=shake >= required,
                          t_s=model.t_s, width_m=model.width_m, height_m=model.max_height_m,
-                         tray_length_m=float(tray) if isinstance(tray, (int, float)) else None)
+                         tray_length_m=si.tray_length_m)
 
 
 def _cell(value: Any) -> str:
@@ -288,12 +294,12 @@ def predict_campaign(campaign_dir: Path, mu: float | None = None,
     predictions = []
     for run_id in layout.run_ids():
         try:
-            si = layout.run(run_id).read_run_json().get("si")
-            si = si if isinstance(si, dict) else {}
+            si = _recorded(RunRecord.read(layout.run(run_id)))
             if mu is not None:
                 friction = ExpectedFriction(float(mu), "--mu on the command line")
             else:
-                a, f = (_si_value(si, key, run_id) for key in ("amplitude_m", "frequency_hz"))
+                a, f = (_positive(value, name, run_id) for name, value in
+                        (("amplitude_m", si.amplitude_m), ("frequency_hz", si.frequency_hz)))
                 friction = expected_friction(si, float(gamma(a, f)), measured)
             predictions.append(predict_run(run_id, si, friction.mu, friction.source, budget_s))
         except LayoutError as exc:  # this run's file only: the others are predicted

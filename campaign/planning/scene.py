@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 from campaign.errors import SpecError
 from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, ExpectedFriction
 from campaign.planning.parameters import BY_KEY, PARAMETERS
+from campaign.record import RunParameters
 from physics.continuum import required_shake_time_s
 from physics import theory
 
@@ -32,21 +33,6 @@ BASAL_SAMPLES_PER_PERIOD = 32
 #: After a pre-compaction stage the layer rests this long in the box before release: its kinetic energy falls
 #: about 10x per 0.01 s (notes/issue11-findings.md section 4).
 PRECOMPACTION_REST_S = 0.02
-
-
-def to_si(params: dict[str, Any]) -> dict[str, Any]:
-    """The run's parameters in SI, keyed by SI name (``amplitude_mm`` -> ``amplitude_m``)."""
-    d = params["grain_diameter_um"] * 1e-6
-    si: dict[str, Any] = {}
-    for p in PARAMETERS:
-        value = params[p.key]
-        if p.key == "slice_width_d":
-            si[p.si_name] = value * d
-        elif p.kind is float and p.to_si != 1.0:
-            si[p.si_name] = value * p.to_si
-        else:
-            si[p.si_name] = value
-    return si
 
 
 def rayleigh_time_s(radius_m: float, density_kg_m3: float, youngs_modulus_pa: float,
@@ -187,28 +173,28 @@ def _note_overrides(params: dict[str, Any], notes: _Notes) -> None:
                               f"up, and its results are no production result")
 
 
-def _driving(si: dict[str, Any]) -> dict[str, float]:
+def _driving(si: RunParameters) -> dict[str, float]:
     """The tray's motion: omega, period, Gamma = a omega^2/g and I = a omega/sqrt(g d)."""
-    a, f = si["amplitude_m"], si["frequency_hz"]
+    a, f = si.amplitude_m, si.frequency_hz
     return {"omega_rad_s": 2.0 * math.pi * f, "period_s": 1.0 / f, "gamma": float(theory.gamma(a, f, G)),
-            "inertial_number": float(theory.inertial_number(a, f, si["grain_diameter_m"], G))}
+            "inertial_number": float(theory.inertial_number(a, f, si.grain_diameter_m, G))}
 
 
-def _sizes(si: dict[str, Any], notes: _Notes) -> _Sizes:
+def _sizes(si: RunParameters, notes: _Notes) -> _Sizes:
     """The discrete grain sizes and their mass fractions."""
-    diameters, fractions = size_distribution(si["grain_diameter_m"], si["grain_diameter_rel_spread"],
-                                             si["size_bins"])
+    diameters, fractions = size_distribution(si.grain_diameter_m, si.grain_diameter_rel_spread,
+                                             si.size_bins)
     notes.choices["size_distribution"] = (
         f"{len(diameters)} discrete sizes over d(1 +- {SIZE_TRUNCATION_SIGMA:g} sigma), Gaussian number weights "
         f"(LIGGGHTS 3.8 has no continuous radius distribution)")
     return _Sizes(diameters, fractions)
 
 
-def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, notes: _Notes) -> float:
+def _check_geometry(params: dict[str, Any], si: RunParameters, sizes: _Sizes, notes: _Notes) -> float:
     """Refuse a layer, box, tray or slice that cannot make a valid deck; return the layer's mean height (m)."""
-    d, d_max = si["grain_diameter_m"], sizes.largest_m
-    lx, tray, ly = si["box_width_m"], si["tray_length_m"], si["slice_width_m"]
-    layer_h = si["section_m2"] / lx
+    d, d_max = si.grain_diameter_m, sizes.largest_m
+    lx, tray, ly = si.box_width_m, si.tray_length_m, si.slice_width_m
+    layer_h = si.section_m2 / lx
     if layer_h < 0.5 * d:
         raise SpecError(f"section_mm2 = {params['section_mm2']:g} mm2 in box_width_mm = {params['box_width_mm']:g} mm "
                         f"gives a layer {layer_h / d:.2f} d thick, less than half a grain; allowed: "
@@ -229,17 +215,17 @@ def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, n
     return layer_h
 
 
-def _check_spreading(si: dict[str, Any], gamma: float, friction: ExpectedFriction, notes: _Notes) -> None:
+def _check_spreading(si: RunParameters, gamma: float, friction: ExpectedFriction, notes: _Notes) -> None:
     """Warn when the slider model predicts no spreading at the expected mu_eff, or the shaking is too short."""
     notes.choices["expected_mu"] = f"the warnings assume {friction.describe()}"
     if gamma <= friction.mu:
         notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= {friction.describe()}: the slider model predicts "
                               f"no spreading (beta = 0); the run will measure only mu >= Gamma")
         return
-    needed = required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"], si["box_width_m"],
+    needed = required_shake_time_s(si.amplitude_m, si.frequency_hz, si.section_m2, si.box_width_m,
                                    mu=friction.mu)
-    if si["shake_s"] < needed:
-        notes.warnings.append(f"shake_s = {si['shake_s']:g} s is shorter than the {needed:.3g} s the continuum model "
+    if si.shake_s < needed:
+        notes.warnings.append(f"shake_s = {si.shake_s:g} s is shorter than the {needed:.3g} s the continuum model "
                               f"({friction.describe()}) needs to leave the box-release transient and fit the W^3 "
                               f"slope; raise shake_s (campaign predict DIR shows the expected W(t))")
 
@@ -248,17 +234,17 @@ def _check_spreading(si: dict[str, Any], gamma: float, friction: ExpectedFrictio
 LIGGGHTS_SOFT_FLOOR_PA = 5e6
 
 
-def _contacts(si: dict[str, Any], notes: _Notes) -> dict[str, Any]:
+def _contacts(si: RunParameters, notes: _Notes) -> dict[str, Any]:
     """Whether the deck must allow soft particles (a modulus below LIGGGHTS' sanity floor of 5e6 Pa)."""
-    soft = si["youngs_modulus_pa"] < LIGGGHTS_SOFT_FLOOR_PA
+    soft = si.youngs_modulus_pa < LIGGGHTS_SOFT_FLOOR_PA
     if soft:
         notes.choices["soft_particles"] = (
-            f"youngs_modulus_pa = {si['youngs_modulus_pa']:g} is below LIGGGHTS' floor of {LIGGGHTS_SOFT_FLOOR_PA:g} "
+            f"youngs_modulus_pa = {si.youngs_modulus_pa:g} is below LIGGGHTS' floor of {LIGGGHTS_SOFT_FLOOR_PA:g} "
             f"Pa for SI units, so the deck says soft_particles yes; check the overlaps (postprocess reports them)")
     return {"soft_particles": soft}
 
 
-def _check_step_counts(si: dict[str, Any], steps: dict[str, float], dt_s: float, t_r: float) -> None:
+def _check_step_counts(si: RunParameters, steps: dict[str, float], dt_s: float, t_r: float) -> None:
     """Refuse a settling or shaking phase of more than :data:`MAX_RUN_STEPS` steps (one LIGGGHTS ``run`` each).
 
     ``steps`` holds each phase's count by its spec key (``settle_s``, ``shake_s``); it is checked in
@@ -268,31 +254,32 @@ def _check_step_counts(si: dict[str, Any], steps: dict[str, float], dt_s: float,
         if count <= MAX_RUN_STEPS:
             continue
         longest = MAX_RUN_STEPS * dt_s
-        raise SpecError(f"{key} = {si[key]:g} s is {count:.3g} steps at the timestep {dt_s:.3g} s "
-                        f"(timestep_rayleigh_fraction = {si['timestep_rayleigh_fraction']:g} of the Rayleigh time "
+        planned_s = {"settle_s": si.settle_s, "shake_s": si.shake_s}[key]
+        raise SpecError(f"{key} = {planned_s:g} s is {count:.3g} steps at the timestep {dt_s:.3g} s "
+                        f"(timestep_rayleigh_fraction = {si.timestep_rayleigh_fraction:g} of the Rayleigh time "
                         f"{t_r:.3g} s of the smallest grain), over LIGGGHTS' limit of {MAX_RUN_STEPS:,} steps per "
                         f"run command (2^31 - 1); allowed: {key} <= {longest:.3g} s at this timestep; shorten {key}, "
                         f"raise timestep_rayleigh_fraction (at most 0.5), or lower youngs_modulus_pa (a softer grain "
                         f"takes a longer step)")
 
 
-def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
+def _time_steps(si: RunParameters, sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
     """The timestep (a fraction of the smallest grain's Rayleigh time, a whole number per frame) and step counts."""
-    t_r = rayleigh_time_s(sizes.smallest_m / 2.0, si["grain_density_kg_m3"], si["youngs_modulus_pa"],
-                          si["poisson_ratio"])
-    dt_max = si["timestep_rayleigh_fraction"] * t_r
-    fpp = si["frames_per_period"]
-    n_periods = math.ceil(si["shake_s"] * si["frequency_hz"] - 1e-9)
+    t_r = rayleigh_time_s(sizes.smallest_m / 2.0, si.grain_density_kg_m3, si.youngs_modulus_pa,
+                          si.poisson_ratio)
+    dt_max = si.timestep_rayleigh_fraction * t_r
+    fpp = si.frames_per_period
+    n_periods = math.ceil(si.shake_s * si.frequency_hz - 1e-9)
     rough = {key: (seconds / dt_max if dt_max > 0 else math.inf)
-             for key, seconds in (("settle_s", si["settle_s"]), ("shake_s", n_periods * period_s))}
+             for key, seconds in (("settle_s", si.settle_s), ("shake_s", n_periods * period_s))}
     _check_step_counts(si, rough, dt_max, t_r)
     per_frame = math.ceil(period_s / (fpp * dt_max))
     steps_per_period = per_frame * fpp
     dt = period_s / steps_per_period
     notes.choices["timestep"] = (f"{dt:.4g} s = {dt / t_r:.3f} t_R of the smallest grain (limit "
-                                 f"{si['timestep_rayleigh_fraction']:g} t_R), shortened to {steps_per_period} steps "
+                                 f"{si.timestep_rayleigh_fraction:g} t_R), shortened to {steps_per_period} steps "
                                  f"per period so frames fall at the same tray phase")
-    settle_steps = math.ceil(si["settle_s"] / dt / per_frame) * per_frame
+    settle_steps = math.ceil(si.settle_s / dt / per_frame) * per_frame
     shake_steps = n_periods * steps_per_period
     _check_step_counts(si, {"settle_s": settle_steps, "shake_s": shake_steps}, dt, t_r)
     prepare = _preparation(si, dt, per_frame, settle_steps, shake_steps, notes)
@@ -306,44 +293,44 @@ def _time_steps(si: dict[str, Any], sizes: _Sizes, period_s: float, notes: _Note
             "thermo_every_steps": max(100, int(round(n_steps / 400, -2)))}
 
 
-def _preparation(si: dict[str, Any], dt: float, per_frame: int, settle_steps: int, shake_steps: int,
+def _preparation(si: RunParameters, dt: float, per_frame: int, settle_steps: int, shake_steps: int,
                  notes: _Notes) -> dict[str, Any]:
     """The pre-compaction stage in the box (zero steps when ``precompaction`` is off): shaking along x or z as the
     pseudo-force m a w^2 cos(w t) on the grains, a whole number of steps per period (so it ends where it began),
     then a rest padded so that the shaking starts on a frame."""
-    if si["precompaction"] == "off":
+    if si.precompaction == "off":
         return {"precompaction_steps": 0, "precompaction_steps_per_period": 0, "precompaction_omega_rad_s": 0.0,
                 "precompaction_amplitude_m": 0.0, "rest_steps": 0}
-    per_period = max(1, round(1.0 / (si["precompaction_frequency_hz"] * dt)))
+    per_period = max(1, round(1.0 / (si.precompaction_frequency_hz * dt)))
     omega = 2.0 * math.pi / (per_period * dt)
-    amplitude = si["precompaction_gamma"] * G / omega ** 2
-    steps = si["precompaction_periods"] * per_period
+    amplitude = si.precompaction_gamma * G / omega ** 2
+    steps = si.precompaction_periods * per_period
     rest = math.ceil(PRECOMPACTION_REST_S / dt)
     rest += -(settle_steps + steps + rest) % per_frame
-    axis = {"x": "horizontal (x)", "z": "vertical (z)"}[si["precompaction"]]
+    axis = {"x": "horizontal (x)", "z": "vertical (z)"}[si.precompaction]
     notes.choices["precompaction"] = (
         f"{axis} shaking in the box at {omega / (2 * math.pi):.4g} Hz ({per_period} steps a period), Gamma "
-        f"{si['precompaction_gamma']:g} (a = {amplitude * 1e3:.4g} mm), {si['precompaction_periods']} periods, then "
+        f"{si.precompaction_gamma:g} (a = {amplitude * 1e3:.4g} mm), {si.precompaction_periods} periods, then "
         f"{rest * dt:.3g} s at rest before release: {steps + rest} steps, {(steps + rest) / shake_steps:.0%} of the "
         f"shaking's")
     return {"precompaction_steps": steps, "precompaction_steps_per_period": per_period,
             "precompaction_omega_rad_s": omega, "precompaction_amplitude_m": amplitude, "rest_steps": rest}
 
 
-def _grains(si: dict[str, Any], sizes: _Sizes, layer_h: float, notes: _Notes) -> dict[str, Any]:
+def _grains(si: RunParameters, sizes: _Sizes, layer_h: float, notes: _Notes) -> dict[str, Any]:
     """The mass poured into the slice, the grain count it makes, and the height it is poured from."""
-    rho = si["grain_density_kg_m3"]
-    slice_volume = si["section_m2"] * si["slice_width_m"]
-    insert_mass = si["packing_fraction"] * slice_volume * rho
+    rho = si.grain_density_kg_m3
+    slice_volume = si.section_m2 * si.slice_width_m
+    insert_mass = si.packing_fraction * slice_volume * rho
     grain_mass = [rho * math.pi / 6.0 * dd ** 3 for dd in sizes.diameters_m]
     n_particles = int(round(insert_mass * sum(w / m for w, m in zip(sizes.mass_fractions, grain_mass))))
     if n_particles < 20:
         raise SpecError(f"the layer holds only {n_particles} grains; raise section_mm2 or slice_width_d "
                         f"(at least 20 grains are needed for a height profile)")
-    insert_h = layer_h * si["packing_fraction"] / INSERT_PACKING + sizes.largest_m
+    insert_h = layer_h * si.packing_fraction / INSERT_PACKING + sizes.largest_m
     t_fall = math.sqrt(2.0 * insert_h / G)
-    if si["settle_s"] < 3.0 * t_fall:
-        notes.warnings.append(f"settle_s = {si['settle_s']:g} s is short: grains fall from up to "
+    if si.settle_s < 3.0 * t_fall:
+        notes.warnings.append(f"settle_s = {si.settle_s:g} s is short: grains fall from up to "
                               f"{insert_h * 1e3:.3g} mm (free fall {t_fall:.3f} s); settle for at least "
                               f"{math.ceil(3 * t_fall * 100 - 1e-9) / 100:.2f} s")  # rounded up: never the value refused
     notes.choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
@@ -363,10 +350,10 @@ def _tray_meshes(tray_m: float, slice_m: float, wall_height_m: float) -> dict[st
                         "corners": [[h, 0.0, 0.0], [h, 0.0, top], [h, ly, top], [h, ly, 0.0]]}}
 
 
-def _box(si: dict[str, Any], sizes: _Sizes, insert_h: float, notes: _Notes) -> dict[str, Any]:
+def _box(si: RunParameters, sizes: _Sizes, insert_h: float, notes: _Notes) -> dict[str, Any]:
     """The simulation domain, the lab frame's tray meshes, the neighbour skin, and the frame's choice."""
-    a, d, d_max = si["amplitude_m"], si["grain_diameter_m"], sizes.largest_m
-    tray, ly = si["tray_length_m"], si["slice_width_m"]
+    a, d, d_max = si.amplitude_m, si.grain_diameter_m, sizes.largest_m
+    tray, ly = si.tray_length_m, si.slice_width_m
     # the lab frame's tray spans [-L/2 - 2a, L/2] over a period: the margin keeps it inside the domain
     margin = 4.0 * a + 2.0 * d_max
     half = tray / 2.0 + margin
@@ -376,7 +363,7 @@ def _box(si: dict[str, Any], sizes: _Sizes, insert_h: float, notes: _Notes) -> d
                                f"is lost")
     notes.choices["frame"] = (
         "tray frame: a still floor and the pseudo-force m a w^2 cos(w t) along x, tray at rest at t=0"
-        if si["frame"] == "tray" else
+        if si.frame == "tray" else
         "lab frame: the floor and both end walls (three planar meshes, walls as high as the pour) move together as "
         "a(cos(w t) - 1) along x from the release (move/mesh viblin; phase -w dt/2 makes its Euler sum the "
         "midpoint rule of that motion), at rest and in place at t=0")
@@ -397,27 +384,26 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None,
     spreading warnings assume ``friction`` (:func:`campaign.planning.assumed_friction.expected_friction`; by default
     the spec's ``expected_mu``, else :data:`campaign.planning.assumed_friction.DEFAULT_EXPECTED_MU`).
     """
-    si = to_si(params)
+    si = RunParameters.from_spec(params)
     notes = _Notes()
     _note_overrides(params, notes)
     driving = _driving(si)
     sizes = _sizes(si, notes)
     layer_h = _check_geometry(params, si, sizes, notes)
     if friction is None:
-        friction = (ExpectedFriction(float(si["expected_mu"]), "expected_mu in the spec")
-                    if si.get("expected_mu") is not None else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
+        friction = (ExpectedFriction(float(si.expected_mu), "expected_mu in the spec")
+                    if si.expected_mu is not None else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
     _check_spreading(si, driving["gamma"], friction, notes)
     steps = _time_steps(si, sizes, driving["period_s"], notes)
     grains = _grains(si, sizes, layer_h, notes)
     box = _box(si, sizes, grains["insert_height_m"], notes)
     contacts = _contacts(si, notes)
-    rate = throughput if throughput else si["throughput_particle_steps_per_core_s"]
+    rate = throughput if throughput else si.throughput_particle_steps_per_core_s
     return Scene(**driving, **steps, **grains, **box, **contacts, grain_diameters_m=sizes.diameters_m,
                  mass_fractions=sizes.mass_fractions, layer_height_m=layer_h,
-                 seeds=seeds_for(si["seed"], len(sizes.diameters_m) + 2),
+                 seeds=seeds_for(si.seed, len(sizes.diameters_m) + 2),
                  est_core_seconds=grains["n_particles"] * steps["n_steps"] / rate + 0.4,
                  choices=notes.choices, warnings=notes.warnings)
 
 
-__all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "study_overrides",
-           "to_si"]
+__all__ = ["BY_KEY", "Scene", "build_scene", "rayleigh_time_s", "seeds_for", "size_distribution", "study_overrides"]

@@ -5,9 +5,11 @@ file is damaged or gone and its screen output is all that is left to tell whethe
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from campaign.record import RunParameters
 from campaign.running.thermo import ThermoTail
 from campaign.running.state import DONE, FAILED, MISSING_PROGRAM
 
@@ -48,16 +50,17 @@ class RunScales:
     drive_energy_j: float
 
     @classmethod
-    def from_run_json(cls, record: dict[str, Any]) -> "RunScales | None":
-        """The scales of a run.json, or None when it lacks a number (an old or hand-made run.json)."""
+    def from_run_json(cls, record: Mapping[str, Any]) -> "RunScales | None":
+        """The scales of a run.json, or None when it lacks a number (an old or hand-made run.json) or its ``si``
+        block is damaged."""
         try:
-            derived, si = record["derived"], record["si"]
+            derived, si = record["derived"], RunParameters.from_si(record["si"])
             mass = float(derived["insert_mass_kg"])
             return cls(timestep_rayleigh=float(derived["timestep_s"]) / float(derived["rayleigh_time_s"]),
                        shake_start_step=int(derived["shake_start_step"]),
-                       rest_energy_j=mass * 9.81 * float(si["grain_diameter_m"]),
-                       drive_energy_j=0.5 * mass * (float(si["amplitude_m"]) * float(derived["omega_rad_s"])) ** 2)
-        except (KeyError, TypeError, ValueError, ZeroDivisionError):
+                       rest_energy_j=mass * 9.81 * si.grain_diameter_m,
+                       drive_energy_j=0.5 * mass * (si.amplitude_m * float(derived["omega_rad_s"])) ** 2)
+        except (KeyError, TypeError, ValueError, ZeroDivisionError):  # a LayoutError of the si block is a ValueError
             return None
 
     def timestep_words(self) -> str:
