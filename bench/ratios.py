@@ -38,6 +38,7 @@ from campaign.planning.predict import predict_run
 from campaign.running.runner import wait_with_cpu_time
 from campaign.shell import liggghts_version
 from campaign.planning.spec import load_spec
+from campaign.record import RunRecord
 from postprocess.dumps import iter_frames
 from postprocess.pipeline import process_run
 from postprocess.report import run_artifacts
@@ -137,7 +138,7 @@ def run_ratios(folder: Path, preset: str) -> tuple[float, float, float, float, f
     started = time.process_time()
     run_artifacts(layout, run_id, snapshots=True)  # the report's part of one run: ParaView series, 3D snapshots
     artifacts = time.process_time() - started
-    si = layout.run(run_id).read_run_json()["si"]
+    si = RunRecord.read(layout.run(run_id)).parameters
     started = time.process_time()
     predict_run(run_id, si)
     model = time.process_time() - started

@@ -33,6 +33,7 @@ flags: ``no_series`` (a run planned before the force was recorded), ``read_error
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from campaign.errors import ReadError
 from campaign.layout import RunPaths
+from campaign.record import RunParameters
 from physics.errors import DomainError
 from physics.slider import sliding_fraction
 from physics.theory import gamma
@@ -260,7 +262,7 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else math.nan
 
 
-def basal_row(paths: RunPaths, si: dict[str, Any], derived: dict[str, Any], row: dict[str, Any]) -> dict[str, Any]:
+def basal_row(paths: RunPaths, si: RunParameters, derived: Mapping[str, Any], row: dict[str, Any]) -> dict[str, Any]:
     """The basal columns of one run's runs.csv row (:data:`BASAL_COLUMNS`), from its ``basal.txt`` and the
     spreading law's ``row`` (``mu_eff``, ``mu_eff_stderr``, ``transient_end_s``)."""
     empty: dict[str, Any] = {c: math.nan for c in BASAL_COLUMNS}
@@ -275,7 +277,7 @@ def basal_row(paths: RunPaths, si: dict[str, Any], derived: dict[str, Any], row:
     except (ReadError, KeyError, TypeError, ValueError) as exc:
         reason = str(exc) if isinstance(exc, ReadError) else f"run.json has no derived.{exc} for {paths.basal.name}"
         return empty | {"basal_flag": "read_error", "basal_reason": reason}
-    a, f, dt = float(si["amplitude_m"]), float(si["frequency_hz"]), float(derived["timestep_s"])
+    a, f, dt = si.amplitude_m, si.frequency_hz, float(derived["timestep_s"])
     mass = float(np.median(series.mass_kg)) if series.mass_kg.size else math.nan
     t = sample_times_s(series.step, start, every, sample, dt)
     window = basal_window_start_s(_number(row.get("transient_end_s")), float(t.max()) if t.size else 0.0, 1.0 / f)

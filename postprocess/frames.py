@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from campaign.errors import ReadError
+from campaign.record import RunParameters
 from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, grain_volumes_m3, height_profile,
                             volume_moments)
 from physics.measures import fit_parabola, parabola_deviation, shape_deviation, width_from_variance
@@ -123,7 +124,7 @@ def smoothed_packing(core: np.ndarray, planned: float, window: int = PACKING_SMO
     return smooth[nearest]
 
 
-def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any],
+def measure_frames(files: list[Path], si: RunParameters, derived: Mapping[str, Any],
                    bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                    progress: Progress | None = None) -> FrameTable:
     """Read one run's dump files and measure every frame (see the module docstring).
@@ -132,9 +133,7 @@ def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any
     step that does not follow the previous one), :class:`~campaign.errors.ReadError` for one that
     cannot be read.
     """
-    slice_width = float(si["slice_width_m"])
-    diameter = float(si["grain_diameter_m"])
-    planned = float(si.get("packing_fraction", 0.6))
+    slice_width, diameter, planned = si.slice_width_m, si.grain_diameter_m, si.packing_fraction
     domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
     rows: list[dict[str, float]] = []
     profiles: list[pd.DataFrame] = []

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from campaign.record import RunParameters
 from physics.contacts import overlap_statistics
 from postprocess.dumps import TruncatedFrameWarning, iter_frames
 
@@ -65,9 +66,9 @@ def chosen_frames(files: Sequence[Path], count: int = OVERLAP_FRAMES) -> list[Pa
     return [files[i] for i in picks]
 
 
-def run_overlaps(files: Sequence[Path], si: dict[str, Any], count: int = OVERLAP_FRAMES) -> RunOverlaps:
-    """The overlaps of a run from ``count`` of its dump ``files`` (time order) and its run.json ``si`` block."""
-    slice_width, diameter = float(si["slice_width_m"]), float(si["grain_diameter_m"])
+def run_overlaps(files: Sequence[Path], si: RunParameters, count: int = OVERLAP_FRAMES) -> RunOverlaps:
+    """The overlaps of a run from ``count`` of its dump ``files`` (time order) and its parameters."""
+    slice_width, diameter = si.slice_width_m, si.grain_diameter_m
     stats = []
     with warnings.catch_warnings():  # a cut-short last frame: the spreading analysis has said so already
         warnings.simplefilter("ignore", TruncatedFrameWarning)

@@ -28,7 +28,7 @@ import hashlib
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,15 +40,16 @@ from campaign import atomic
 from campaign.errors import LayoutError, ReadError, SpecError
 from campaign.layout import CampaignLayout, ResultPaths, RunPaths
 from campaign.planning.parameters import BY_KEY
+from campaign.record import RunParameters, RunRecord
 from campaign.running.state import DAMAGED, DONE
-from campaign.running.recovery import read_state
 from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
 from postprocess.basal import BASAL_COLUMNS, basal_row
 from postprocess.frames import DamagedDump, FrameTable, measure_frames
 from postprocess.overlaps import run_overlaps
-from postprocess.points import POINT_PARAMETERS, combine_points
+from postprocess.points import combine_points
+from postprocess.run_reads import RunReads
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
@@ -134,17 +135,17 @@ def finite_median(values: pd.Series) -> float:
     return float(finite.median()) if len(finite) else math.nan
 
 
-def analyse_run(table: FrameTable, si: dict[str, Any], transient_tolerance: float = TRANSIENT_TOLERANCE,
+def analyse_run(table: FrameTable, si: RunParameters, transient_tolerance: float = TRANSIENT_TOLERANCE,
                 fit_window: float = 1.0) -> tuple[SpreadingResult, pd.DataFrame]:
     """The spreading law of one run and its spreading.csv table (the frames, with ``in_fit``)."""
     frames = table.frames.copy()
     result = analyse_spreading(frames["t_s"], frames["width_m"], frames["height_m"], frames["profile_deviation"],
-                               frames["section_m2"], float(si["amplitude_m"]), float(si["frequency_hz"]),
+                               frames["section_m2"], si.amplitude_m, si.frequency_hz,
                                width_fit_m=frames["width_fit_m"], grain_volume_m3=frames["grain_volume_m3"],
                                packing_fraction=frames["packing_fraction_core"],
-                               frames_per_period=int(si.get("frames_per_period", 1)), noise="integrated",
+                               frames_per_period=si.frames_per_period, noise="integrated",
                                tolerance=transient_tolerance, fit_window=fit_window,
-                               grain_diameter_m=float(si["grain_diameter_m"]))
+                               grain_diameter_m=si.grain_diameter_m)
     frames["in_fit"] = result.in_fit
     return result, frames
 
@@ -165,14 +166,14 @@ def result_columns(result: SpreadingResult) -> dict[str, Any]:
             "section_drift": result.section_drift}
 
 
-def run_row(run_id: str, si: dict[str, Any], table: FrameTable, result: SpreadingResult,
+def run_row(run_id: str, si: RunParameters, table: FrameTable, result: SpreadingResult,
             frames: pd.DataFrame) -> dict[str, Any]:
     """The run's row of runs.csv."""
-    a, f, d = float(si["amplitude_m"]), float(si["frequency_hz"]), float(si["grain_diameter_m"])
+    a, f, d = si.amplitude_m, si.frequency_hz, si.grain_diameter_m
     fitted = frames[frames["in_fit"]] if len(frames) else frames
-    row = {"run_id": run_id, "seed": si.get("seed"), "amplitude_m": a, "frequency_hz": f,
+    row = {"run_id": run_id, "seed": si.seed, "amplitude_m": a, "frequency_hz": f,
            "gamma": float(gamma(a, f)), "inertial_number": float(inertial_number(a, f, d)),
-           "grain_diameter_m": d, "planned_section_m2": float(si.get("section_m2", math.nan))}
+           "grain_diameter_m": d, "planned_section_m2": si.section_m2}
     row.update(result_columns(result))
     row.update({
         "packing_fraction": finite_median(fitted["packing_fraction"]) if len(fitted) else math.nan,
@@ -240,43 +241,50 @@ RUN_JSON_NUMBERS = (("si", "slice_width_m", False), ("si", "grain_diameter_m", F
                     ("derived", "shake_start_step", True))
 
 
-def read_run_record(paths: RunPaths) -> tuple[dict[str, Any], dict[str, Any]]:
-    """run.json's ``si`` and ``derived`` blocks; :class:`LayoutError` naming the file and the key that is
-    missing or not a positive number (a hand-edited or damaged file)."""
-    run = paths.read_run_json()
-    blocks = {name: run.get(name) for name in ("si", "derived")}
+def check_run_record(record: RunRecord, where: Path) -> RunRecord:
+    """``record`` when its run.json (``where``) holds every number postprocess needs (:data:`RUN_JSON_NUMBERS`, the
+    simulation box); :class:`LayoutError` naming the file and the key that is missing or not a positive number (a
+    hand-edited or damaged file)."""
+    recorded = {name: value for name, value in record.parameters.as_si().items() if name not in record.defaulted}
+    blocks: dict[str, Mapping[str, Any]] = {"si": recorded, "derived": record.derived}
     for block, key, whole in RUN_JSON_NUMBERS:
-        part = blocks[block]
-        value = part.get(key) if isinstance(part, dict) else None
+        value = blocks[block].get(key)
         number = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
         if not number or (whole and not float(value).is_integer()) or value < 0 or (value == 0 and not whole):
-            raise LayoutError(f"{paths.run_json}: {block}.{key} = {json.dumps(value)[:40]} is not a "
+            raise LayoutError(f"{where}: {block}.{key} = {json.dumps(value)[:40]} is not a "
                               f"{'whole number >= 0' if whole else 'positive number'}; the file is damaged or was "
                               f"edited by hand: plan the campaign again (campaign plan SPEC --out DIR)")
-    domain = blocks["derived"].get("domain_m")  # type: ignore[union-attr]
+    domain = record.derived.get("domain_m")
     if domain is not None and not (isinstance(domain, dict) and all(
             isinstance(domain.get(k), (int, float)) and not isinstance(domain.get(k), bool)
             and math.isfinite(domain[k]) for k in ("xlo", "xhi", "zlo"))):
-        raise LayoutError(f"{paths.run_json}: derived.domain_m = {json.dumps(domain)[:60]} is not the simulation box "
+        raise LayoutError(f"{where}: derived.domain_m = {json.dumps(domain)[:60]} is not the simulation box "
                           f"(xlo, xhi, zlo in m); the file is damaged or was edited by hand: plan the campaign again "
                           f"(campaign plan SPEC --out DIR)")
-    return blocks["si"], blocks["derived"]  # type: ignore[return-value]
+    return record
 
 
-def _failed_row(run_id: str, si: dict[str, Any] | None, flag: str, reason: str) -> dict[str, Any]:
+def read_run_record(paths: RunPaths) -> RunRecord:
+    """The run's run.json, read once and checked (:func:`check_run_record`); :class:`LayoutError` naming the file
+    and the key when it is missing, damaged or lacks a number postprocess needs."""
+    return check_run_record(RunRecord.read(paths), paths.run_json)
+
+
+def _failed_row(run_id: str, si: RunParameters | None, flag: str, reason: str) -> dict[str, Any]:
     row: dict[str, Any] = {c: math.nan for c in RUN_COLUMNS}
     row.update(run_id=run_id, flag=flag, reason=reason)
-    if si:
-        row.update(amplitude_m=si.get("amplitude_m", math.nan), frequency_hz=si.get("frequency_hz", math.nan))
+    if si is not None:
+        row.update(amplitude_m=si.amplitude_m, frequency_hz=si.frequency_hz)
     return row
 
 
 def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                 force: bool = False, progress: Progress | None = None, transient_tolerance: float = TRANSIENT_TOLERANCE,
-                fit_window: float = 1.0) -> tuple[dict[str, Any], bool]:
+                fit_window: float = 1.0, reads: RunReads | None = None) -> tuple[dict[str, Any], bool]:
     """Process one run (or reuse its results); return its row and whether it was read again.
 
-    Results of non-default options go to ``results/variants/<options>/`` (:func:`options_variant`).
+    Its run.json is read once (through ``reads``, when the caller has one for the campaign) and its parts are
+    handed down. Results of non-default options go to ``results/variants/<options>/`` (:func:`options_variant`).
     A run.json that is damaged raises :class:`LayoutError`; a dump that cannot be read, or that
     LIGGGHTS cannot have written, gives a row flagged ``read_error`` or ``damaged_dump`` with the reason.
     Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1, and
@@ -298,7 +306,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
             old = {}
         if old.get("fingerprint") == fingerprint:
             return old["row"], False
-    si, derived = read_run_record(paths)
+    record = check_run_record((reads or RunReads(layout)).record(run_id), paths.run_json)
+    si, derived = record.parameters, record.derived
     try:
         table = measure_frames(files, si, derived, bin_width_d, every, progress)
     except ReadError as exc:
@@ -320,7 +329,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     write_csv(results.profiles, profiles)
     details = line_details(result)
     details.update({"packing_note": PACKING_NOTES.get(row["packing_source"], ""),
-                    "bin_width_m": bin_width_d * float(si["grain_diameter_m"]), "bin_width_d": bin_width_d,
+                    "bin_width_m": bin_width_d * si.grain_diameter_m, "bin_width_d": bin_width_d,
                     "transient_tolerance": transient_tolerance, "fit_window": fit_window,
                     "analysis_version": ANALYSIS_VERSION})
     atomic.write_json(summary_path, jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
@@ -341,17 +350,14 @@ class CampaignResult:
     variant: str | None = None
 
 
-def _point_records(layout: CampaignLayout, table: pd.DataFrame) -> dict[str, dict[str, Any]]:
-    """run id -> run.json's ``si`` for the rows whose run.json can be read (the others join no point)."""
-    records: dict[str, dict[str, Any]] = {}
+def _point_records(reads: RunReads, table: pd.DataFrame) -> dict[str, RunParameters]:
+    """run id -> its parameters for the rows whose run.json can be read (the others join no point)."""
+    records: dict[str, RunParameters] = {}
     for run_id in table["run_id"]:
         try:
-            si = layout.run(run_id).read_run_json().get("si")
-        except (LayoutError, OSError, ValueError):
+            records[run_id] = reads.record(run_id).parameters
+        except (LayoutError, OSError):
             continue
-        if isinstance(si, dict) and all(isinstance(si.get(name), (int, float, str, bool, type(None)))
-                                        for name in POINT_PARAMETERS):
-            records[run_id] = si  # a damaged block (a list where a number belongs) joins no point
     return records
 
 
@@ -362,20 +368,23 @@ def _plain_progress(message: str) -> None:
 def process_campaign(directory: Path, *, include_unfinished: bool = False, force: bool = False,
                      bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
                      progress: Progress | None = _plain_progress, transient_tolerance: float = TRANSIENT_TOLERANCE,
-                     fit_window: float = 1.0, run_ids: list[str] | None = None) -> CampaignResult:
+                     fit_window: float = 1.0, run_ids: list[str] | None = None,
+                     reads: RunReads | None = None) -> CampaignResult:
     """Process every finished run of the campaign in ``directory``; write results/runs.csv and results/points.csv.
 
     ``run_ids`` limits it to those runs (a ladder's analysis rung re-analyses its base rung's runs): the
-    tables then hold those runs only. Raises :class:`SpecError` for bad options (see
-    :func:`check_frame_options`) before anything is read.
+    tables then hold those runs only. Each run's run.json and state are read once, through ``reads`` (an
+    analysis that processes the campaign again with other options passes the same one). Raises
+    :class:`SpecError` for bad options (see :func:`check_frame_options`) before anything is read.
     """
     check_frame_options(bin_width_d, every, transient_tolerance, fit_window)
     layout = CampaignLayout(Path(directory))
     if not layout.root.is_dir():
         raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
+    reads = reads if reads is not None else RunReads(layout)
     planned = layout.run_ids()
     # done runs that a re-plan left out of the grid keep their row (marked in_grid False)
-    stale = [run_id for run_id in layout.stale_run_ids() if read_state(layout.run(run_id)).state == DONE]
+    stale = [run_id for run_id in layout.stale_run_ids() if reads.state(run_id).state == DONE]
     wanted = set(run_ids) if run_ids is not None else None
     run_ids = [r for r in planned + stale if wanted is None or r in wanted]
     variant = options_variant(bin_width_d, every, transient_tolerance, fit_window)
@@ -383,7 +392,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     processed, reused, skipped = [], [], {}
     for position, run_id in enumerate(run_ids, start=1):
         paths = layout.run(run_id)
-        state = read_state(paths)
+        state = reads.state(run_id)
         has_dumps = bool(paths.dump_files())
         if not has_dumps:
             skipped[run_id] = f"no dumps ({state.state})"
@@ -399,7 +408,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
         try:
             row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
                                      transient_tolerance=transient_tolerance, fit_window=fit_window,
-                                     progress=frame_progress)
+                                     progress=frame_progress, reads=reads)
         except (LayoutError, OSError) as exc:  # this run's files only: the others go on
             reason = str(exc) if isinstance(exc, LayoutError) else f"cannot read {exc.filename}: {exc.strerror or exc}"
             row, fresh = _failed_row(run_id, None, "read_error", reason), True
@@ -415,7 +424,7 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     table = pd.DataFrame(rows, columns=RUN_COLUMNS)
     table_path = layout.results_table_for(variant)
     write_csv(table_path, table)
-    write_csv(layout.points_table_for(variant), combine_points(table, _point_records(layout, table)))
+    write_csv(layout.points_table_for(variant), combine_points(table, _point_records(reads, table)))
     if progress is not None and skipped:
         progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
     return CampaignResult(table, processed, reused, skipped, table_path, variant)

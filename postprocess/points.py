@@ -14,8 +14,9 @@ of one measurement. Per point (columns of :data:`POINT_COLUMNS`):
 * ``w3_slope_mean``, ``w3_slope_sd``, ``mu_drift_mean``; the systematic shifts averaged
   (``mu_sys_*_mean``: they do not average out between replicates, so the mean is their estimate).
 
-The point's parameters are those of run.json's ``si`` block: ``amplitude_m``, ``frequency_hz``,
-``planned_section_m2`` and ``gamma``, then every other parameter that varies between the points.
+The point's parameters are the run's (:class:`campaign.record.RunParameters`, run.json's ``si`` block):
+``amplitude_m``, ``frequency_hz``, ``planned_section_m2`` and ``gamma``, then every other parameter that
+varies between the points.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from campaign.planning.parameters import PARAMETERS
+from campaign.record import RunParameters
 from postprocess.spreading import USABLE_FLAGS
 
 #: The run parameters (SI names) that make a point: all that enter the run id, except the seed.
@@ -40,9 +42,10 @@ SUMMARY_COLUMNS = ["n_runs", "n", "seeds", "flags", "mu_eff_mean", "mu_eff_sd", 
 POINT_COLUMNS = ["point_id", "amplitude_m", "frequency_hz", "planned_section_m2", "gamma"]
 
 
-def point_key(si: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
-    """The parameters of a run's ``si`` block that define its driving point (sorted, seed left out)."""
-    return tuple((name, si.get(name)) for name in sorted(POINT_PARAMETERS))
+def point_key(si: RunParameters) -> tuple[tuple[str, Any], ...]:
+    """The parameters of a run that define its driving point (SI names sorted, seed left out)."""
+    si_block = si.as_si()
+    return tuple((name, si_block[name]) for name in sorted(POINT_PARAMETERS))
 
 
 def point_id(key: tuple[tuple[str, Any], ...]) -> str:
@@ -60,15 +63,15 @@ def _mean(values: pd.Series) -> float:
     return float(finite.mean()) if finite.size else math.nan
 
 
-def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, Mapping[str, Any]]) -> pd.DataFrame:
-    """One row per driving point from the rows of runs.csv and each run's ``si`` block (run.json).
+def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, RunParameters]) -> pd.DataFrame:
+    """One row per driving point from the rows of runs.csv and each run's parameters (run.json's ``si`` block).
 
     Parameters
     ----------
     runs : pandas.DataFrame
         Rows of runs.csv (at least ``run_id, flag, mu_eff, mu_eff_stderr, w3_slope_m3_s, gamma``).
     si_by_run : mapping
-        ``run_id -> si`` for the runs of ``runs`` whose run.json could be read; a run missing here (its run.json
+        ``run_id -> parameters`` for the runs of ``runs`` whose run.json could be read; a run missing here (its run.json
         damaged) joins no point.
     """
     groups: dict[tuple[tuple[str, Any], ...], list[int]] = {}
@@ -88,7 +91,7 @@ def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, Mapping[str, Any]
         bars = usable["mu_eff_stderr"].to_numpy(dtype=float)
         sd = _sd(mu)
         rms_bar = float(np.sqrt(np.mean(bars**2))) if bars.size else math.nan
-        seeds = [str(si_by_run[r].get("seed", "")) for r in part["run_id"]]
+        seeds = [str(si_by_run[r].seed) for r in part["run_id"]]
         flags = part["flag"].value_counts()
         row = {"point_id": point_id(key), "amplitude_m": params.get("amplitude_m"),
                "frequency_hz": params.get("frequency_hz"), "planned_section_m2": params.get("section_m2"),

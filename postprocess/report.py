@@ -32,6 +32,7 @@ from campaign import atomic
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import PARAMETERS
+from campaign.record import RunRecord
 from campaign.running.recovery import read_state
 from postprocess.figures.paper import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
@@ -76,7 +77,7 @@ def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool, flag: st
         made.note = f"not made: the run is flagged {flag} in runs.csv"
         return made
     try:
-        si, derived = read_run_record(paths)
+        record = read_run_record(paths)
     except LayoutError as exc:
         made.note = f"not made: {exc}"
         return made
@@ -86,13 +87,13 @@ def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool, flag: st
     if not paths.dump_files():
         made.note = "no dumps"
         return made
+    si, derived = record.parameters, record.derived
     frames = write_pvd_series(paths, results, float(derived["timestep_s"]), int(derived["shake_start_step"]))
     made.pvd = _relative(results.pvd(run_id), layout)
     if snapshots and frames:
         from postprocess.snapshots import render_snapshots  # pyvista loads VTK: only when asked for
 
-        pictures = render_snapshots(frames, results, float(si["tray_length_m"]), float(si["slice_width_m"]),
-                                    float(si["grain_diameter_m"]), run_id)
+        pictures = render_snapshots(frames, results, si.tray_length_m, si.slice_width_m, si.grain_diameter_m, run_id)
         made.snapshots = [_relative(p, layout) for p in pictures]
     elif not snapshots:
         made.note = "3D snapshots skipped (--no-3d)"
@@ -147,8 +148,9 @@ def core_hours(layout: CampaignLayout) -> tuple[float, float, float, int]:
     return core / 3600.0, cpu / 3600.0, wall / 3600.0, counted
 
 
-def provenance(layout: CampaignLayout) -> dict[str, str]:
-    """Where the numbers come from: versions of the tool, LIGGGHTS, templates, libraries; hashes."""
+def provenance(layout: CampaignLayout, first: RunRecord | None) -> dict[str, str]:
+    """Where the numbers come from: versions of the tool, LIGGGHTS, templates, libraries; hashes (``first``: the
+    first run.json of the plan that can be read, :func:`_first_run_record`)."""
     out: dict[str, str] = {}
     try:
         plan = json.loads(layout.plan.read_text(encoding="utf-8"))
@@ -156,10 +158,9 @@ def provenance(layout: CampaignLayout) -> dict[str, str]:
         plan = {}
     if isinstance(plan, dict) and plan:
         out.update({"campaign version": str(plan.get("package_version")), "spec sha256": str(plan.get("spec_sha256"))})
-    record = _first_run_record(layout).get("provenance")
-    if isinstance(record, dict):
-        out.update({"LIGGGHTS": str(record.get("liggghts_version")),
-                    "deck templates sha256": str(record.get("template_sha256"))})
+    if first is not None and first.provenance:
+        out.update({"LIGGGHTS": str(first.provenance.get("liggghts_version")),
+                    "deck templates sha256": str(first.provenance.get("template_sha256"))})
     from postprocess.pipeline import ANALYSIS_VERSION
 
     out["analysis version"] = str(ANALYSIS_VERSION)
@@ -215,32 +216,24 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
         say(f"{run_id}: ParaView series{' and 3D snapshots' if snapshots else ''} written")
     points, points_source = points_table(layout, table)
     spec = layout.spec.read_text(encoding="utf-8") if layout.spec.is_file() else ""
-    contact = _contact_friction(layout)
+    first = _first_run_record(layout)
+    contact = first.parameters.tray_friction if first is not None else None
     page = report_html(layout, table, document, compare(table, document, contact), points, points_source,
                        {k: [_relative(p, layout) for p in v] for k, v in figures.items()}, artifacts,
-                       core_hours(layout), provenance(layout), spec)
+                       core_hours(layout), provenance(layout, first), spec)
     atomic.write_text(layout.report, page)
     atomic.write_text(stamp, fingerprint)
     return layout.report
 
 
-def _first_run_record(layout: CampaignLayout) -> dict[str, Any]:
-    """The first run.json of the plan that can be read (a damaged one is passed over), or {}."""
+def _first_run_record(layout: CampaignLayout) -> RunRecord | None:
+    """The first run.json of the plan that can be read (a damaged one is passed over), or None."""
     for run_id in layout.run_ids():
         try:
-            return layout.run(run_id).read_run_json()
+            return RunRecord.read(layout.run(run_id))
         except LayoutError:
             continue
-    return {}
-
-
-def _contact_friction(layout: CampaignLayout) -> float | None:
-    record = _first_run_record(layout)
-    si = record.get("si")
-    if not record:
-        return None
-    value = si.get("tray_friction") if isinstance(si, dict) else None
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+    return None
 
 
 # ---------------------------------------------------------------- the page

@@ -9,6 +9,7 @@ import pytest
 
 from campaign.errors import ReadError
 from campaign.layout import RunPaths
+from campaign.record import RunParameters, RunRecord
 from physics.slider import sliding_fraction
 from physics.theory import GAMMA_OVER_MU_REGIME_BOUNDARY, slip_duration
 from postprocess.basal import (BASAL_COLUMNS, SERIES_COLUMNS, SLIDING_THRESHOLD, analyse_basal, basal_row,
@@ -119,7 +120,7 @@ def run_folder(tmp_path, series=None):
     paths.root.mkdir()
     if series is not None:
         write_series(paths.basal, series)
-    si = {"amplitude_m": A, "frequency_hz": F}
+    si = RunParameters.from_si({"amplitude_m": A, "frequency_hz": F})
     derived = {"shake_start_step": 0, "basal_every_steps": EVERY, "basal_sample_steps": SAMPLE, "timestep_s": DT}
     return paths, si, derived
 
@@ -164,9 +165,9 @@ def test_the_floor_force_closes_the_layers_momentum_balance_on_real_runs_of_both
     friction 0.35-0.37, the layer sliding about 94% of the period."""
     for run_id in frames_campaign.run_ids():
         paths = frames_campaign.run(run_id)
-        record = paths.read_run_json()
-        row = basal_row(paths, record["si"], record["derived"],
-                        {"mu_eff": math.nan, "transient_end_s": 2 * record["derived"]["period_s"]})
+        record = RunRecord.read(paths)
+        row = basal_row(paths, record.parameters, record.derived,
+                        {"mu_eff": math.nan, "transient_end_s": 2 * record.derived["period_s"]})
         print(run_id, {k: row[k] for k in BASAL_COLUMNS[:-2]})
         assert row["basal_flag"] == "no_mu_eff", row["basal_reason"]
         assert row["basal_fz_over_weight"] == pytest.approx(1.0, abs=0.005)

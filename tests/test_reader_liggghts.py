@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from campaign import shell
+from campaign.record import RunParameters
 from postprocess.dumps import iter_frames
 from postprocess.pipeline import measure_frames
 import datafiles as df
@@ -67,7 +68,7 @@ def test_one_run_dumped_three_ways_reads_as_the_same_frames(three_ways, three_wa
 
 
 def test_postprocess_measures_the_same_profiles_from_every_layout(three_ways):
-    si = {"slice_width_m": 0.0012, "grain_diameter_m": 300e-6}
+    si = RunParameters.from_si({"slice_width_m": 0.0012, "grain_diameter_m": 300e-6})
     derived = {"timestep_s": 3e-6, "shake_start_step": 3000}
     rows = {}
     for kind, pattern in PATTERNS.items():
@@ -108,8 +109,8 @@ def test_the_packing_tutorial_reads_with_its_file_names(tmp_path):
     radii = [f.data["radius"].mean() for f in frames]
     assert radii[-1] > radii[0] * 1.3  # the tutorial grows its grains (by (0.67 / 0.25) ** (1 / 3) = 1.39)
     assert [f.timestep for f in iter_frames(folder / "post", ["x"])] == [f.timestep for f in frames]  # the folder
-    table = measure_frames(sorted((folder / "post").glob("packing_[0-9]*.vtk")), {"slice_width_m": 0.1,
-                           "grain_diameter_m": 0.013}, {"timestep_s": 1e-5, "shake_start_step": 350})
+    table = measure_frames(sorted((folder / "post").glob("packing_[0-9]*.vtk")), RunParameters.from_si(
+        {"slice_width_m": 0.1, "grain_diameter_m": 0.013}), {"timestep_s": 1e-5, "shake_start_step": 350})
     assert [r["n_grains"] for r in table.rows] == [n_grains] * len(frames)
     assert all(0 < r["width_m"] < 0.2 for r in table.rows)
 

@@ -16,6 +16,7 @@ import pytest
 from cli.campaign import main
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import BY_KEY
+from campaign.record import RunRecord
 from campaign.running.thermo import ThermoTail
 from campaign.running.state import DONE, FAILED
 from campaign.running.recovery import read_state
@@ -138,8 +139,8 @@ def test_grains_softer_than_the_production_floor_overlap_by_percents_and_are_rep
     overlaps = {}
     for run_id in modulus_map.run_ids():
         paths = modulus_map.run(run_id)
-        si = paths.read_run_json()["si"]
-        overlaps[si["youngs_modulus_pa"]] = run_overlaps(paths.dump_files(), si)
+        si = RunRecord.read(paths).parameters
+        overlaps[si.youngs_modulus_pa] = run_overlaps(paths.dump_files(), si)
     soft, default = overlaps[1e4], overlaps[BY_KEY["youngs_modulus_pa"].default]
     # measured (docs/fidelity.md): p99 4.7% of d at 1e4 Pa, 0.33% at 2e6 Pa
     assert soft.p99_d > 1.5 * OVERLAP_LIMIT_D and default.p99_d < 0.25 * OVERLAP_LIMIT_D
