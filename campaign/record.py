@@ -23,8 +23,6 @@ from campaign.planning.parameters import BY_KEY, PARAMETERS, Parameter
 #: what a reader of a damaged run.json should do
 PLAN_AGAIN = ("the file is damaged or was edited by hand: plan the campaign again (campaign plan SPEC --out DIR) "
               "to write it anew")
-#: the spec key of each SI name
-_KEY_OF = {p.si_name: p.key for p in PARAMETERS}
 
 
 @dataclass(frozen=True)
@@ -190,9 +188,8 @@ def _checked(param: Parameter, value: Any, where: str) -> Any:
     elif value is None and param.default is None:
         return None
     else:
-        expected = "a number or null (unset)" if param.default is None else "a number"
-    raise LayoutError(f"{where}: si.{param.si_name} = {_shown(value)} is not {expected} (the spec key "
-                      f"{_KEY_OF[param.si_name]} in SI); {PLAN_AGAIN}")
+        expected = "a number, or null when the spec leaves it unset" if param.default is None else "a number"
+    raise LayoutError(f"{where}: si.{param.si_name} = {_shown(value)} must be {expected}; {PLAN_AGAIN}")
 
 
 def _mapping(value: Any) -> Mapping[str, Any]:

@@ -23,12 +23,12 @@ from campaign.planning.parameters import BY_KEY, PRESETS
 from campaign.planning.predict import predict_run
 from campaign.planning.spec import Spec, load_spec
 from campaign.running.state import DONE, FAILED
-from campaign.running.recovery import read_state
 from campaign.running.verdict import NOT_AT_REST
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import mu_from_slope
 from studies.ladder_chart import plot_ladder
 from postprocess.pipeline import process_campaign
+from postprocess.run_reads import RunReads
 from postprocess.spreading import TRANSIENT_TOLERANCE
 from studies.knobs import ANALYSIS, CONTINUUM, DEM, DEM_MODEL, KNOBS, MODEL, MODEL_KNOB
 from studies.ladder import LadderRequest, read_request
@@ -49,11 +49,11 @@ class LadderResult:
     chart_paths: list[Any]
 
 
-def rung_run_ids(layout: CampaignLayout, spec: Spec) -> dict[tuple[str, Any] | None, list[str]]:
+def rung_run_ids(reads: RunReads, spec: Spec) -> dict[tuple[str, Any] | None, list[str]]:
     """Run ids by rung: ``None`` for the base rung, ``(key, value)`` for a DEM rung (manifest order)."""
     rungs: dict[tuple[str, Any] | None, list[str]] = {None: []}
-    for run_id in layout.run_ids():
-        params = layout.run(run_id).read_run_json().get("parameters", {})
+    for run_id in reads.layout.run_ids():
+        params = reads.record(run_id).spec_parameters
         changed = [k for k in spec.ladder if params.get(k) != spec.fixed[k]]
         if len(changed) > 1:
             raise SpecError(f"run {run_id} differs from the ladder's base in {', '.join(changed)}; a rung changes one "
@@ -62,16 +62,15 @@ def rung_run_ids(layout: CampaignLayout, spec: Spec) -> dict[tuple[str, Any] | N
     return rungs
 
 
-def _cost(layout: CampaignLayout, run_ids: list[str]) -> tuple[float, str]:
+def _cost(reads: RunReads, run_ids: list[str]) -> tuple[float, str]:
     """Mean CPU seconds per run of the finished runs (cpu_s, else core_s), else the planner's estimate."""
     measured, estimated = [], []
     for run_id in run_ids:
-        state = read_state(layout.run(run_id))
+        state = reads.state(run_id)
         if state.state in (DONE, FAILED) and (state.cpu_s or state.core_s):
             measured.append(float(state.cpu_s or state.core_s))
         else:
-            derived = layout.run(run_id).read_run_json().get("derived", {})
-            estimated.append(float(derived.get("est_core_seconds", math.nan)))
+            estimated.append(float(reads.record(run_id).derived.get("est_core_seconds", math.nan)))
     if measured:
         return sum(measured) / len(measured), ""
     return (sum(estimated) / len(estimated), "cost estimated (not run)") if estimated else (math.nan, "")
@@ -79,11 +78,11 @@ def _cost(layout: CampaignLayout, run_ids: list[str]) -> tuple[float, str]:
 
 
 
-def _failures(layout: CampaignLayout, run_ids: list[str]) -> tuple[str, int]:
+def _failures(reads: RunReads, run_ids: list[str]) -> tuple[str, int]:
     """How the rung's runs that are not a clean done run ended (``grains_lost:2 not_at_rest:1``), and how many."""
     causes: dict[str, int] = {}
     for run_id in run_ids:
-        state = read_state(layout.run(run_id))
+        state = reads.state(run_id)
         if state.state != DONE:
             word = state.cause or state.state
         elif any(NOT_AT_REST in w for w in state.warnings or []):
@@ -113,14 +112,14 @@ def _read_csv(path: Any) -> pd.DataFrame:
         return pd.DataFrame()
 
 
-def _continuum(layout: CampaignLayout, base_ids: list[str], request: LadderRequest) -> RungResult:
+def _continuum(reads: RunReads, base_ids: list[str], request: LadderRequest) -> RungResult:
     """The continuum model at the point, with the request's friction, through the same inversion as the DEM."""
-    si = layout.run(base_ids[0]).read_run_json()["si"]
+    si = reads.record(base_ids[0]).parameters
     started = time.process_time()
     prediction = predict_run(base_ids[0], si, mu=request.mu_continuum)
     cost = time.process_time() - started
     slope = prediction.w3_slope_m3_s
-    mu = float(mu_from_slope(slope, float(si["section_m2"]), float(si["frequency_hz"]), float(si["amplitude_m"])))
+    mu = float(mu_from_slope(slope, si.section_m2, si.frequency_hz, si.amplitude_m))
     return RungResult(knob=MODEL_KNOB, value=CONTINUUM, kind=MODEL, replicates=1, runs=0, core_s=cost,
                       w3_slope_m3_s=slope, mu_eff=mu, mu_eff_sd=0.0,
                       note=f"assumes mu = {request.mu_continuum:g}: it cannot measure the friction it is given")
@@ -132,42 +131,47 @@ def _ordered(values: list[Any]) -> list[Any]:
 
 def analyse_ladder(layout: CampaignLayout, progress: Progress | None = None, tolerance: float | None = None,
                    ) -> LadderResult:
-    """Postprocess the ladder's runs, measure every rung, write ``ladder.csv`` and the chart (see the module)."""
+    """Postprocess the ladder's runs, measure every rung, write ``ladder.csv`` and the chart (see the module).
+
+    Each run's run.json and state are read once (:class:`postprocess.run_reads.RunReads`), however many rungs
+    and postprocess options ask for them.
+    """
     layout = layout.require()
     request = read_request(layout)
     tolerance = request.tolerance if tolerance is None else tolerance
     spec = load_spec(layout.spec)
-    by_rung = rung_run_ids(layout, spec)
+    reads = RunReads(layout)
+    by_rung = rung_run_ids(reads, spec)
     base_ids = by_rung[None]
     if not base_ids:
         raise SpecError(f"{layout.root}: no run of the ladder's base rung is planned; plan the ladder again")
-    process_campaign(layout.root, progress=progress)
+    process_campaign(layout.root, progress=progress, reads=reads)
     points, runs = _read_csv(layout.points_table_for(None)), _read_csv(layout.results_table)
-    base_cost, base_note = _cost(layout, base_ids)
+    base_cost, base_note = _cost(reads, base_ids)
     base = _measured(MODEL_KNOB, DEM_MODEL, DEM, base_ids, points, runs, base_cost, base_note,
-                     _failures(layout, base_ids))
+                     _failures(reads, base_ids))
     rows: list[dict[str, Any]] = []
     for knob, values in spec.ladder.items():
         rungs = []
         for value in _ordered([spec.fixed[knob], *values]):
             ids = base_ids if value == spec.fixed[knob] else by_rung.get((knob, value), [])
-            cost, note = _cost(layout, ids)
-            rungs.append(_measured(knob, value, DEM, ids, points, runs, cost, note, _failures(layout, ids)))
+            cost, note = _cost(reads, ids)
+            rungs.append(_measured(knob, value, DEM, ids, points, runs, cost, note, _failures(reads, ids)))
         rows += knob_rows(rungs, KNOBS[knob].fidelity_order([r.value for r in rungs]), tolerance)
     for knob, values in request.analysis_knobs.items():
         rungs = []
         for value in _ordered(list({ANALYSIS_DEFAULTS[knob], *values})):
             options = {} if value == ANALYSIS_DEFAULTS[knob] else {knob: value}
-            result = process_campaign(layout.root, progress=progress, run_ids=base_ids, **options) \
+            result = process_campaign(layout.root, progress=progress, run_ids=base_ids, reads=reads, **options) \
                 if options else None
             variant = result.variant if result is not None else None
             # the cost is the base rung's DEM runs: analysing one again costs about 1% of a run (bench/ratios.py,
             # ratio 3), and a cached analysis nothing, so that running the ladder again gives the same table
             rungs.append(_measured(knob, value, ANALYSIS, base_ids, _read_csv(layout.points_table_for(variant)),
                                    _read_csv(layout.results_table_for(variant)), base_cost, base_note,
-                                   _failures(layout, base_ids)))
+                                   _failures(reads, base_ids)))
         rows += knob_rows(rungs, KNOBS[knob].fidelity_order([r.value for r in rungs]), tolerance)
-    continuum = _continuum(layout, base_ids, request)
+    continuum = _continuum(reads, base_ids, request)
     rows += knob_rows([continuum, base], KNOBS[MODEL_KNOB].fidelity_order([CONTINUUM, DEM_MODEL]), tolerance)
     table = ladder_table(rows)
     atomic.write_text(layout.ladder_table, table.to_csv(index=False, float_format="%.6g"))
