@@ -31,7 +31,8 @@ from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import BY_KEY
 from campaign.planning.plan import PlanSummary, plan_spec
-from campaign.planning.predict import DEFAULT_MU, MU_MAX, MU_MIN
+from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU
+from campaign.planning.predict import MU_MAX, MU_MIN
 from campaign.planning.scene import size_distribution
 from campaign.planning.spec import parse_spec, read_toml
 from studies.knobs import DEM, KNOBS, parse_knob
@@ -51,7 +52,7 @@ class LadderRequest:
     analysis_knobs: dict[str, list[float]] = field(default_factory=dict)
     replicates: int = DEFAULT_REPLICATES
     beyond_limits: bool = False
-    mu_continuum: float = DEFAULT_MU
+    mu_continuum: float = DEFAULT_EXPECTED_MU
     tolerance: float = DEFAULT_TOLERANCE
 
     def record(self) -> dict[str, Any]:
@@ -66,7 +67,7 @@ class LadderRequest:
         return cls(point=tuple(float(point[k]) for k in POINT_KEYS),  # type: ignore[arg-type]
                    dem_knobs=dict(record.get("dem_knobs", {})), analysis_knobs=dict(record.get("analysis_knobs", {})),
                    replicates=int(record["replicates"]), beyond_limits=bool(record.get("beyond_limits", False)),
-                   mu_continuum=float(record.get("mu_continuum", DEFAULT_MU)),
+                   mu_continuum=float(record.get("mu_continuum", DEFAULT_EXPECTED_MU)),
                    tolerance=float(record.get("tolerance", DEFAULT_TOLERANCE)))
 
 
@@ -97,10 +98,10 @@ def make_request(point: str, knobs: Sequence[str], *, replicates: int = DEFAULT_
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and 0 < tolerance < 1):
         raise SpecError(f"--tolerance {tolerance!r} must be between 0 and 1 (relative error in mu_eff a default may "
                         f"make), e.g. 0.05")
-    mu_continuum = DEFAULT_MU if mu is None else mu
+    mu_continuum = DEFAULT_EXPECTED_MU if mu is None else mu
     if not (math.isfinite(mu_continuum) and MU_MIN <= mu_continuum <= MU_MAX):
         raise SpecError(f"--mu {mu_continuum!r} must be in [{MU_MIN:g}, {MU_MAX:g}] (the friction the continuum "
-                        f"model assumes), e.g. --mu {DEFAULT_MU:g}")
+                        f"model assumes), e.g. --mu {DEFAULT_EXPECTED_MU:g}")
     dem: dict[str, list[Any]] = {}
     analysis: dict[str, list[float]] = {}
     for text in knobs:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU
 from campaign.planning import predict
 from cli.campaign import main
 from campaign.layout import CampaignLayout
@@ -50,8 +51,8 @@ def test_required_shake_time_is_the_transient_plus_a_measuring_window() -> None:
     si = DEMO_SI
     tau = tau_s(si, 0.7)
     required = continuum.required_shake_time_s(si["amplitude_m"], si["frequency_hz"], si["section_m2"],
-                                               si["box_width_m"], mu=predict.DEFAULT_MU)
-    assert predict.DEFAULT_MU == 0.7
+                                               si["box_width_m"], mu=DEFAULT_EXPECTED_MU)
+    assert DEFAULT_EXPECTED_MU == 0.7
     assert required == pytest.approx(continuum.RECTANGLE_TRANSIENT_TAU * tau + max(tau, 10 / 28.0))
     assert 0.65 < required < 0.75  # 1.4 tau = 0.34 s, then 10 periods (0.36 s) > tau
     more_friction = continuum.required_shake_time_s(si["amplitude_m"], 28.0, 90e-6, 0.04, mu=0.8)

@@ -77,9 +77,9 @@ def test_gamma_below_the_expected_mu_is_a_warning_not_an_error():
 def test_the_threshold_is_mu_eff_not_the_contact_coefficient():
     """a = 0.3 mm at 24 Hz: Gamma = 0.70, above tray_friction = 0.6 but not above the DEM's mu_eff."""
     scene = build_scene(run_params(amplitude_mm=0.3, frequency_hz=24.0))
-    assert any(w.startswith("Gamma = a w^2/g = 0.695 <= mu = 0.7 (the default)") and "no spreading" in w
-               for w in scene.warnings)
-    assert "mu = 0.7 (the default)" in scene.choices["expected_mu"]
+    default = "mu = 0.7 (the default; no run of this campaign has a mu_eff yet)"
+    assert any(w.startswith(f"Gamma = a w^2/g = 0.695 <= {default}") and "no spreading" in w for w in scene.warnings)
+    assert default in scene.choices["expected_mu"]
 
 
 def test_thin_layer_warns_and_a_sub_grain_layer_is_refused():

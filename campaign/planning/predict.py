@@ -52,12 +52,10 @@ from physics.grid import cell_centres
 from physics.measures import width_from_variance
 from physics.theory import gamma, spreading_coefficient_m_s
 
-__all__ = ["DEFAULT_BUDGET_S", "DEFAULT_MU", "MU_MIN", "MU_MAX", "PREDICTION_COLUMNS", "TRACE_COLUMNS",
+__all__ = ["DEFAULT_BUDGET_S", "MU_MIN", "MU_MAX", "PREDICTION_COLUMNS", "TRACE_COLUMNS",
            "RunPrediction", "estimated_seconds", "predict_box_release", "predict_run", "predict_campaign",
            "print_prediction_summary"]
 
-#: Assumed basal friction when nothing else is known (:data:`campaign.planning.assumed_friction.DEFAULT_EXPECTED_MU`).
-DEFAULT_MU = DEFAULT_EXPECTED_MU
 #: The assumed friction ``--mu`` must lie in ``[MU_MIN, MU_MAX]`` (dimensionless): the paper's mu stays
 #: within 30% of mu_d = 0.6; a tiny mu makes U, the grid and the step count explode (1e-4: minutes).
 MU_MIN, MU_MAX = 0.05, 2.0
@@ -85,7 +83,8 @@ def _grid(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_
 
 
 def predict_box_release(amplitude_m: float, frequency_hz: float, section_m2: float, box_width_m: float,
-                        duration_s: float, friction: float | FrictionLaw = DEFAULT_MU, height: HeightArgument = "max",
+                        duration_s: float, friction: float | FrictionLaw = DEFAULT_EXPECTED_MU,
+                        height: HeightArgument = "max",
                         g: float = 9.81, cells_across_box: int = 64, frames: int = 201,
                         max_steps: int = 5_000_000) -> SpreadingPrediction:
     """The continuum model for a layer of section ``S`` released from a box of width ``L``.
@@ -225,7 +224,7 @@ def _recorded(record: RunRecord) -> RunParameters:
     return record.parameters
 
 
-def predict_run(run_id: str, si: RunParameters, mu: float = DEFAULT_MU, mu_source: str = "the default",
+def predict_run(run_id: str, si: RunParameters, mu: float = DEFAULT_EXPECTED_MU, mu_source: str = "the default",
                 budget_s: float = DEFAULT_BUDGET_S) -> RunPrediction:
     """Predict one run from its parameters (run.json's ``si`` block, see docs/run-json.md) with friction ``mu``.
 
@@ -285,7 +284,7 @@ def predict_campaign(campaign_dir: Path, mu: float | None = None,
     if mu is not None and not (isinstance(mu, (int, float)) and math.isfinite(mu) and MU_MIN <= mu <= MU_MAX):
         raise SpecError(f"--mu = {mu!r} is not allowed: the assumed basal friction (dimensionless) must be in "
                         f"[{MU_MIN:g}, {MU_MAX:g}], since the paper's mu stays within 30% of mu_d = 0.6; "
-                        f"give e.g. --mu {DEFAULT_MU:g}, or leave it out to use the measured mu_eff")
+                        f"give e.g. --mu {DEFAULT_EXPECTED_MU:g}, or leave it out to use the measured mu_eff")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
         raise SpecError(f"--budget-s = {budget_s!r} is not allowed: the time budget per run must be above 0 s; "
                         f"the default is {DEFAULT_BUDGET_S:g} s")

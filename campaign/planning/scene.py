@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
 from campaign.errors import SpecError
-from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, ExpectedFriction
+from campaign.planning.assumed_friction import ExpectedFriction, expected_friction
 from campaign.planning.parameters import BY_KEY, PARAMETERS
 from campaign.record import RunParameters
 from physics.continuum import required_shake_time_s
@@ -390,9 +390,8 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None,
     driving = _driving(si)
     sizes = _sizes(si, notes)
     layer_h = _check_geometry(params, si, sizes, notes)
-    if friction is None:
-        friction = (ExpectedFriction(float(si.expected_mu), "expected_mu in the spec")
-                    if si.expected_mu is not None else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
+    if friction is None:  # no campaign to measure in: the spec's expected_mu, else the default
+        friction = expected_friction(si, driving["gamma"], [])
     _check_spreading(si, driving["gamma"], friction, notes)
     steps = _time_steps(si, sizes, driving["period_s"], notes)
     grains = _grains(si, sizes, layer_h, notes)
