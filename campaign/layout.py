@@ -28,6 +28,8 @@
         log.liggghts       LIGGGHTS log
         dumps/dump.<step>.txt   text dumps of the shaking phase
         basal.txt          the floor's force on the layer and the layer's velocity, ~32 samples per period
+        inner.txt          the layer's inner state: halves, core stress, base, 24 rows a period (docs/run-json.md)
+        inner_depth.txt    the core's mass, momentum and stress per depth bin of one grain diameter, 24 rows a period
       results/
         runs.csv           one row per processed run (every done run, those no longer planned marked)
         friction_law.json  the friction law across runs (Eq. (9), mu_P(I), zeta, Eq. (10))
@@ -37,6 +39,7 @@
         points.csv         one row per driving point: its seed replicates combined
         <run_id>/          per-run results of postprocess (ResultPaths):
           spreading.csv, local_friction.csv, profiles.csv, summary.json,
+          inner.json, inner.png and inner.svg (the layer's inner state: postprocess.inner),
           profiles.parquet, snapshots/<when>.png, paraview/<run_id>.pvd and paraview/frame_<step>.vtu
         variants/<options>/   the same for postprocess options other than the defaults (every4_bin3d):
                            written beside, so that no option ever replaces the default results
@@ -83,6 +86,9 @@ DUMPS = "dumps"
 RUN_ID = re.compile(r"[A-Za-z0-9_.+\-]{1,200}")
 #: The floor's force on the layer and the layer's velocity while it shakes (fix ave/time; docs/run-json.md).
 BASAL = "basal.txt"
+#: The layer's inner state while it shakes (fix ave/time and fix ave/spatial of the deck's inner block; docs/run-json.md).
+INNER = "inner.txt"
+INNER_DEPTH = "inner_depth.txt"
 #: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
 DUMP_PATTERN = "dumps/dump.*.txt"
 
@@ -127,6 +133,16 @@ class RunPaths:
     def basal(self) -> Path:
         """The floor's force on the layer and its velocity relative to the tray, ~32 samples per period."""
         return self.root / BASAL
+
+    @property
+    def inner(self) -> Path:
+        """The layer's inner state: per half, the core and the base, 24 rows a period."""
+        return self.root / INNER
+
+    @property
+    def inner_depth(self) -> Path:
+        """The core's mass, momentum and stress per depth bin, 24 rows a period."""
+        return self.root / INNER_DEPTH
 
     @property
     def screen(self) -> Path:
@@ -199,6 +215,16 @@ class ResultPaths:
     def profiles(self) -> Path:
         """h(x, t) as ``t_s, x_m, h_m`` (what ``postprocess profiles`` reads)."""
         return self.root / "profiles.csv"
+
+    @property
+    def inner_state(self) -> Path:
+        """The layer's inner state of one run: phase-resolved K, the response, slip and shear, the friction loop."""
+        return self.root / "inner.json"
+
+    @property
+    def inner_figure(self) -> Path:
+        """The stem of the run's inner-state figure (``inner.png`` and ``inner.svg``)."""
+        return self.root / "inner"
 
     @property
     def profiles_parquet(self) -> Path:

@@ -25,7 +25,7 @@ from campaign.atomic import Replacement, write_if_changed, write_json
 from campaign.planning.throughput import measured_throughput
 from campaign.running.claims import claim_lock
 from campaign.planning.estimate import PlanTotals, check_limits, check_memory, frames_of, size_words
-from campaign.layout import BASAL, DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
+from campaign.layout import BASAL, DUMP_PATTERN, INNER, INNER_DEPTH, TRAY_MESHES, CampaignLayout, deck_sha256
 from campaign.errors import LayoutError, SpecError
 from campaign.planning.assumed_friction import expected_friction, measured_runs
 from campaign.planning.parameters import BY_KEY, PARAMETERS, is_active
@@ -133,7 +133,7 @@ def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float
         derived = scene.derived_record()
         context = {"run_id": run_id, "frame": si.frame, "version": __version__, "si": si,
                    "derived": derived, "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
-                   "basal_file": BASAL}
+                   "basal_file": BASAL, "inner_file": INNER, "inner_depth_file": INNER_DEPTH}
         deck = render(FRAME_TEMPLATES[si.frame], context)
         meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
                   for name in TRAY_MESHES} if si.frame == "lab" else {}

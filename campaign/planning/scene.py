@@ -30,6 +30,11 @@ MAX_RUN_STEPS = 2**31 - 1
 #: of a run instead of 1.47x: notes/issue11-findings.md section 3), into about this many samples per period.
 BASAL_EVERY_STEPS = 10
 BASAL_SAMPLES_PER_PERIOD = 32
+#: The layer's inner state (templates/decks/base.liggghts.j2, block inner; docs/run-json.md) is written this many
+#: times a period, each row the mean of INNER_REPEAT samples: the scene makes steps_per_period a multiple of their
+#: product, so that every row falls at one of INNER_SAMPLES_PER_PERIOD fixed phases.
+INNER_SAMPLES_PER_PERIOD = 24
+INNER_REPEAT = 2
 #: After a pre-compaction stage the layer rests this long in the box before release: its kinetic energy falls
 #: about 10x per 0.01 s (notes/issue11-findings.md section 4).
 PRECOMPACTION_REST_S = 0.02
@@ -104,6 +109,10 @@ class Scene:
     rest_steps: int
     basal_every_steps: int
     basal_sample_steps: int
+    #: the inner state's fix ave/time and ave/spatial: Nevery, Nfreq, and rows a period (Nfreq = Nrepeat Nevery)
+    inner_every_steps: int
+    inner_sample_steps: int
+    inner_samples_per_period: int
     thermo_every_steps: int
     n_particles: int
     grain_diameters_m: list[float]
@@ -273,12 +282,20 @@ def _time_steps(si: RunParameters, sizes: _Sizes, period_s: float, notes: _Notes
     rough = {key: (seconds / dt_max if dt_max > 0 else math.inf)
              for key, seconds in (("settle_s", si.settle_s), ("shake_s", n_periods * period_s))}
     _check_step_counts(si, rough, dt_max, t_r)
-    per_frame = math.ceil(period_s / (fpp * dt_max))
+    # a whole number of steps per frame, and per inner-state sample (INNER_SAMPLES_PER_PERIOD x INNER_REPEAT a period)
+    inner_steps = INNER_SAMPLES_PER_PERIOD * INNER_REPEAT
+    per_frame_multiple = inner_steps // math.gcd(inner_steps, fpp)
+    per_frame = math.ceil(math.ceil(period_s / (fpp * dt_max)) / per_frame_multiple) * per_frame_multiple
     steps_per_period = per_frame * fpp
     dt = period_s / steps_per_period
     notes.choices["timestep"] = (f"{dt:.4g} s = {dt / t_r:.3f} t_R of the smallest grain (limit "
                                  f"{si.timestep_rayleigh_fraction:g} t_R), shortened to {steps_per_period} steps "
                                  f"per period so frames fall at the same tray phase")
+    notes.choices["inner_sampling"] = (
+        f"the layer's inner state is written {INNER_SAMPLES_PER_PERIOD} rows a period, each the mean of "
+        f"{INNER_REPEAT} samples {steps_per_period // inner_steps} steps apart: {steps_per_period} steps per period is "
+        f"a multiple of {inner_steps} (and of the {fpp} frames), so every row falls at one of "
+        f"{INNER_SAMPLES_PER_PERIOD} fixed tray phases")
     settle_steps = math.ceil(si.settle_s / dt / per_frame) * per_frame
     shake_steps = n_periods * steps_per_period
     _check_step_counts(si, {"settle_s": settle_steps, "shake_s": shake_steps}, dt, t_r)
@@ -290,6 +307,9 @@ def _time_steps(si: RunParameters, sizes: _Sizes, period_s: float, notes: _Notes
             "n_steps": n_steps, "shake_start_step": shake_start, **prepare, "basal_every_steps": BASAL_EVERY_STEPS,
             "basal_sample_steps": BASAL_EVERY_STEPS * max(1, round(steps_per_period / (BASAL_EVERY_STEPS *
                                                                                       BASAL_SAMPLES_PER_PERIOD))),
+            "inner_every_steps": steps_per_period // inner_steps,
+            "inner_sample_steps": steps_per_period // INNER_SAMPLES_PER_PERIOD,
+            "inner_samples_per_period": INNER_SAMPLES_PER_PERIOD,
             "thermo_every_steps": max(100, int(round(n_steps / 400, -2)))}
 
 
