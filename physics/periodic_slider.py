@@ -98,27 +98,68 @@ def _as_force(value: PeriodicForce | float | ArrayLike) -> PeriodicForce:
 
 
 class _Slider:
-    """The slider's closed forms for one ``Gamma, mu, f, n``."""
+    """The slider's closed forms for one ``Gamma, mu, f, n``, with the coefficients of both slip directions
+    combined once (the scans and Brent's method call them thousands of times)."""
 
     def __init__(self, gamma_: float, mu: float, force: PeriodicForce, normal: PeriodicForce) -> None:
-        self.gamma, self.mu, self.force, self.normal = gamma_, mu, force, normal
+        if force._k.size and normal._k.size and force.offset != normal.offset:
+            raise DomainError(f"the force and the normal force must be sampled at the same phases (offsets "
+                              f"{force.offset:g} and {normal.offset:g})")
+        self.gamma, self.mu = gamma_, mu
+        self.offset = force.offset if force._k.size else normal.offset
+        size = max(force._k.size, normal._k.size)
+        self.k = np.arange(1, size + 1, dtype=float)
 
-    def push(self, phi: ArrayLike) -> FloatArray:
-        """Gamma cos phi + f: the force that friction must hold (over the weight, times Gamma / Gamma)."""
-        return self.gamma * np.cos(phi) + self.force(phi)
+        def padded(values: FloatArray) -> FloatArray:
+            return np.concatenate([values, np.zeros(size - values.size)])
 
-    def free(self, phi: ArrayLike) -> FloatArray:
+        self.f_mean, self.f_cos, self.f_sin = force.mean, padded(force._cos), padded(force._sin)
+        self.n_mean, self.n_cos, self.n_sin = normal.mean, padded(normal._cos), padded(normal._sin)
+        # per direction s: G = sin phi + m phi + sum(g_sin sin kx + g_cos cos kx), D = -cos phi + m phi^2/2 + sum(...)
+        self.terms: dict[int, tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = {}
+        for direction in (1, -1):
+            m = (self.f_mean - direction * mu * self.n_mean) / gamma_
+            c = (self.f_cos - direction * mu * self.n_cos) / gamma_
+            d = (self.f_sin - direction * mu * self.n_sin) / gamma_
+            self.terms[direction] = (m, c / self.k, -d / self.k, -d / self.k ** 2, -c / self.k ** 2)
+
+    def _trig(self, phi: float | FloatArray) -> tuple[FloatArray, FloatArray]:
+        x = (np.asarray(phi, dtype=float)[..., None] - self.offset) * self.k
+        return np.sin(x), np.cos(x)
+
+    def push(self, phi: float | FloatArray) -> FloatArray:
+        """Gamma cos phi + f: the force that friction must hold, over the weight."""
+        sin, cos = self._trig(phi)
+        return self.gamma * np.cos(phi) + self.f_mean + cos @ self.f_cos + sin @ self.f_sin
+
+    def normal(self, phi: float | FloatArray) -> FloatArray:
+        sin, cos = self._trig(phi)
+        return self.n_mean + cos @ self.n_cos + sin @ self.n_sin
+
+    def free(self, phi: float | FloatArray) -> FloatArray:
         """Where the block cannot stay stuck."""
-        return np.abs(self.push(phi)) > self.mu * self.normal(phi)
+        sin, cos = self._trig(phi)
+        push = self.gamma * np.cos(phi) + self.f_mean + cos @ self.f_cos + sin @ self.f_sin
+        return np.abs(push) > self.mu * (self.n_mean + cos @ self.n_cos + sin @ self.n_sin)
 
-    def velocity_primitive(self, phi: ArrayLike, direction: int) -> FloatArray:
+    def hold_margin(self, phi: float) -> float:
+        """|Gamma cos phi + f| - mu n: positive where the block cannot stay stuck."""
+        sin, cos = self._trig(phi)
+        push = self.gamma * math.cos(phi) + self.f_mean + float(cos @ self.f_cos + sin @ self.f_sin)
+        return abs(push) - self.mu * (self.n_mean + float(cos @ self.n_cos + sin @ self.n_sin))
+
+    def velocity_primitive(self, phi: float | FloatArray, direction: int) -> FloatArray:
         """G with v(phi) = G(phi) - G(phi0) during a slip of this direction that starts at phi0 from rest."""
-        return np.sin(phi) + (self.force.integral(phi) - direction * self.mu * self.normal.integral(phi)) / self.gamma
+        m, g_sin, g_cos, _, _ = self.terms[direction]
+        sin, cos = self._trig(phi)
+        return np.sin(phi) + m * np.asarray(phi, dtype=float) + sin @ g_sin + cos @ g_cos
 
-    def displacement_primitive(self, phi: ArrayLike, direction: int) -> FloatArray:
+    def displacement_primitive(self, phi: float | FloatArray, direction: int) -> FloatArray:
         """The antiderivative of :meth:`velocity_primitive`."""
-        return -np.cos(phi) + (self.force.double_integral(phi)
-                               - direction * self.mu * self.normal.double_integral(phi)) / self.gamma
+        m, _, _, d_sin, d_cos = self.terms[direction]
+        sin, cos = self._trig(phi)
+        p = np.asarray(phi, dtype=float)
+        return -np.cos(phi) + 0.5 * m * p * p + sin @ d_sin + cos @ d_cos
 
 
 def _next_start(slider: _Slider, phi: float) -> float | None:
@@ -129,8 +170,7 @@ def _next_start(slider: _Slider, phi: float) -> float | None:
         return None
     k = int(np.argmax(free))
     low = phi if k == 0 else float(grid[k - 1])
-    return float(brentq(lambda x: abs(float(slider.push(x))) - slider.mu * float(slider.normal(x)), low,
-                        float(grid[k]), xtol=1e-14)) + 1e-12
+    return float(brentq(slider.hold_margin, low, float(grid[k]), xtol=1e-14)) + 1e-12
 
 
 def _slip_end(slider: _Slider, phi: float, direction: int) -> float:
