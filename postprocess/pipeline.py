@@ -46,14 +46,16 @@ from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
 from postprocess.basal import BASAL_COLUMNS, basal_row
+from postprocess.figures.inner import draw_inner_state
 from postprocess.frames import DamagedDump, FrameTable, measure_frames
+from postprocess.inner_row import CLOSURE_COLUMNS, INNER_COLUMNS, inner_row
 from postprocess.overlaps import run_overlaps
 from postprocess.points import combine_points
 from postprocess.run_reads import RunReads
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 6
+ANALYSIS_VERSION = 7
 #: The columns of results/runs.csv, in order (docs/results.md says what each means).
 RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
                "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",
@@ -64,6 +66,7 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
                "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
 RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
+RUN_COLUMNS += INNER_COLUMNS + CLOSURE_COLUMNS  # the layer's inner state and the closure (postprocess.inner_row)
 
 Progress = Callable[[str], None]
 #: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.planning.parameters.
@@ -297,7 +300,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     files = paths.dump_files()
     options = {"bin_width_d": bin_width_d, "every": every, "transient_tolerance": transient_tolerance,
                "fit_window": fit_window}
-    fingerprint = _fingerprint(paths, files + [paths.basal] * paths.basal.is_file(), options)
+    fingerprint = _fingerprint(paths, files + [p for p in (paths.basal, paths.inner, paths.inner_depth) if p.is_file()],
+                               options)
     summary_path = results.summary
     if not force and summary_path.is_file():
         try:
@@ -323,6 +327,11 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     if overlaps.soft:
         row["reason"] = f"{row['reason']}; {overlaps.words()}"
     row.update(basal_row(paths, si, derived, row))
+    inner_columns, inner_details, inner = inner_row(paths, si, derived, row)
+    row.update(inner_columns)
+    atomic.write_json(results.inner_state, jsonable(inner_details))
+    if inner is not None:
+        draw_inner_state(inner.values, inner.profiles, results.inner_figure, run_id)
     write_spreading_outputs(out, frames, result)
     profiles = pd.concat(table.profiles, ignore_index=True) if table.profiles else pd.DataFrame(
         columns=["t_s", "x_m", "h_m"])

@@ -6,7 +6,7 @@ the ParaView series, the Parquet h(x, t) and the 3D snapshots (:mod:`postprocess
 :mod:`postprocess.snapshots`; the snapshots can be skipped), then the page (:func:`report_html`):
 
 1. summary; 2. the friction law (table, the levels tried, the noise model); 3. DEM against the paper
-(:mod:`postprocess.comparison`); 4. the runs with their flags; 5. the points (replicates combined:
+(:mod:`postprocess.comparison`); 4. the runs with their flags, then their inner state (K, R, slip and shear, the friction loop, the closure, each run's figure: :mod:`postprocess.inner_report`); 5. the points (replicates combined:
 ``results/points.csv`` when the pipeline wrote it, else combined here from runs.csv and the
 manifest); 6. the figures; 7. the 3D snapshots and the ParaView series; 8. the core-hours spent;
 9. provenance. Images are linked relatively (``figures/fig2c.png``), so the folder can be moved or
@@ -36,6 +36,7 @@ from campaign.record import RunRecord
 from campaign.running.recovery import read_state
 from postprocess.figures.paper import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
+from postprocess.inner_report import inner_section
 from postprocess.law.campaign_law import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
 from postprocess.pipeline import read_run_record
@@ -175,14 +176,15 @@ def provenance(layout: CampaignLayout, first: RunRecord | None) -> dict[str, str
 
 
 #: Bump when the report or what it holds changes, so that it is made again.
-REPORT_VERSION = 1
+REPORT_VERSION = 2
 
 
 def _fingerprint(layout: CampaignLayout, snapshots: bool) -> str:
     """What the report is made from: runs.csv's bytes, the dumps' and results' sizes and times, the options."""
     digest = hashlib.sha256(layout.results_table.read_bytes())
     for run_id in layout.run_ids():
-        for path in [*layout.run(run_id).dump_files(), layout.results_for_run(run_id).profiles]:
+        results = layout.results_for_run(run_id)
+        for path in [*layout.run(run_id).dump_files(), results.profiles, results.inner_figure.with_suffix(".png")]:
             if path.is_file():
                 stat = path.stat()
                 digest.update(f"{path.name}:{stat.st_size}:{stat.st_mtime_ns}".encode())
@@ -358,6 +360,7 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
     sections = [("Summary", summary), ("Friction law", _law_section(document)),
                 ("DEM against the paper", _comparison_section(findings)), ("Runs", _runs_section(table)),
+                ("Inner state of the layer", inner_section(layout, table)),
                 ("Points (replicates combined)", _points_section(points, points_source)),
                 ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
                 ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "

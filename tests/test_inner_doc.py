@@ -1,0 +1,116 @@
+"""docs/results.md's numbers on the layer's inner state and the closure come from stored tables.
+
+The demo point (a = 0.39 mm, f = 28 Hz, S = 24 mm2, seeds 0 and 1) costs about 26 CPU s a run, measured once
+(docs/inner/demo-point.csv is its results/runs.csv at analysis version 7); the table of the page between
+``<!-- inner:demo-point:start -->`` and ``...:end -->`` is made from it. Regenerate the table after replacing the CSV:
+CAMPAIGN_REGEN_GOLDEN=1 .venv/bin/python -m pytest tests/test_inner_doc.py
+The CPU overhead of the deck's inner block (docs/inner/overhead.csv) and the inner state's seed replicates
+(docs/inner/replicates.csv, tests/test_replicates.py) are checked the same way.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from physics.theory import slope_from_mu
+from postprocess.inner_row import CLOSURE_COLUMNS, INNER_COLUMNS
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+RESULTS = DOCS / "results.md"
+DEMO = DOCS / "inner" / "demo-point.csv"
+BLOCK = re.compile(r"(<!-- inner:demo-point:start -->\n)(?P<body>.*?)(<!-- inner:demo-point:end -->)", re.S)
+
+
+def _pm(row: pd.Series, name: str, digits: int = 3) -> str:
+    err = row.get(f"{name}_stderr", math.nan)
+    return f"{row[name]:.{digits}f}" + (f" ± {err:.{digits}f}" if isinstance(err, float) and math.isfinite(err) else "")
+
+
+def demo_table(table: pd.DataFrame) -> str:
+    """The page's table of the demo point: one column per seed."""
+    rows = table.sort_values("seed")
+    lines = ["| quantity | " + " | ".join(f"seed {int(s)}" for s in rows["seed"]) + " |",
+             "|---|" + "---|" * len(rows)]
+
+    def line(label, cell):
+        lines.append(f"| {label} | " + " | ".join(cell(r) for _, r in rows.iterrows()) + " |")
+
+    line("μ_eff (the spreading)", lambda r: _pm(r, "mu_eff"))
+    line("μ_b (the floor's friction)", lambda r: _pm(r, "basal_friction"))
+    line("periods in the window", lambda r: f"{int(r['inner_periods'])}")
+    line("K_core", lambda r: _pm(r, "stress_ratio_core"))
+    line("K_core(φ), 24 bins: min–max", lambda r: f"{r['stress_ratio_phase_min']:.2f}–{r['stress_ratio_phase_max']:.2f}")
+    line("K_mid", lambda r: _pm(r, "stress_ratio_mid"))
+    line("K(z) at 0-1, 1-2, 2-3, 3-4 d", lambda r: " / ".join(f"{r[f'stress_ratio_z{j}']:.2f}" for j in (1, 2, 3, 4)))
+    line("R", lambda r: _pm(r, "response_factor"))
+    line("R_φ", lambda r: _pm(r, "response_factor_phase"))
+    line("f̄ (mid-plane force / half's weight); ΔV (aω)",
+         lambda r: f"{r['mid_plane_force_ratio']:.4f}; {r['half_spreading_velocity']:.4f}")
+    line("top velocity: contact slip / rolling / shear",
+         lambda r: " / ".join(f"{r[k]:.3f}" for k in ("slip_share_contact", "slip_share_rolling", "slip_share_shear")))
+    line("floor friction at 0.25 aω: accelerating / decelerating",
+         lambda r: f"{_pm(r, 'floor_friction_accelerating')} / {_pm(r, 'floor_friction_decelerating')}")
+    line("loop area ∮ μ dV/(aω)", lambda r: _pm(r, "floor_friction_loop_area"))
+    line("dW³/dt measured (mm³/s)", lambda r: f"{r['w3_slope_m3_s'] * 1e9:.0f} ± {r['w3_slope_stderr'] * 1e9:.0f}")
+    line("dW³/dt of the slider at μ_b, isotropic (mm³/s)", lambda r: f"{r['closure_basal_slope_m3_s'] * 1e9:.0f}")
+    line("the closure's R K_mid × that (mm³/s)",
+         lambda r: f"{r['closure_slope_m3_s'] * 1e9:.0f} ± {r['closure_slope_stderr'] * 1e9:.0f}")
+    line("μ predicted from μ_b", lambda r: _pm(r, "closure_mu"))
+    line("gap = measured / slider at μ_b", lambda r: f"{r['closure_gap']:.3f}")
+    line("leftover = measured / predicted", lambda r: _pm(r, "closure_leftover"))
+    line("share of ln(gap): K / R / leftover", lambda r: " / ".join(
+        f"{r[k]:.0%}" for k in ("closure_share_stress", "closure_share_response", "closure_share_leftover")))
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture(scope="module")
+def demo() -> pd.DataFrame:
+    return pd.read_csv(DEMO)
+
+
+def test_the_page_shows_the_stored_demo_point(demo):
+    text = RESULTS.read_text(encoding="utf-8")
+    if os.environ.get("CAMPAIGN_REGEN_GOLDEN"):
+        text = BLOCK.sub(lambda m: m.group(1) + demo_table(demo) + m.group(3), text)
+        RESULTS.write_text(text, encoding="utf-8")
+    body = BLOCK.search(text)
+    assert body and body["body"] == demo_table(demo), "docs/results.md's demo-point table is not demo-point.csv's"
+
+
+def test_the_stored_demo_point_is_a_whole_current_analysis(demo):
+    assert set(INNER_COLUMNS) | set(CLOSURE_COLUMNS) <= set(demo.columns)
+    assert (demo["inner_flag"] == "ok").all() and sorted(demo["seed"]) == [0, 1]
+    assert np.allclose(demo["amplitude_m"], 0.39e-3) and np.allclose(demo["frequency_hz"], 28.0)
+    for _, r in demo.iterrows():  # the chain: measured = K R leftover x the slider at mu_b
+        basal = float(slope_from_mu(r["basal_friction"], r["section_m2"], r["frequency_hz"], r["amplitude_m"]))
+        assert r["closure_basal_slope_m3_s"] == pytest.approx(basal, rel=1e-6)
+        assert r["w3_slope_m3_s"] == pytest.approx(r["stress_ratio_mid"] * r["response_factor"] * r["closure_leftover"]
+                                                   * basal, rel=1e-6)
+        shares = r["closure_share_stress"] + r["closure_share_response"] + r["closure_share_leftover"]
+        assert shares == pytest.approx(1.0, abs=1e-6)
+
+
+def test_on_the_demo_point_the_closure_predicts_the_slope_within_its_error_and_says_what_it_leaves_out(demo):
+    """The issue's criterion: the closure predicts the measured W^3 slope from mu_b within its stated error (2 of
+    its errors), or says in a number what it leaves out: here both, the leftover 1.05-1.08."""
+    text = " ".join(RESULTS.read_text(encoding="utf-8").split())
+    for _, r in demo.iterrows():
+        assert abs(r["closure_leftover"] - 1.0) <= 2.0 * r["closure_leftover_stderr"]
+    left = demo["closure_leftover"]
+    sigmas = (left - 1.0).abs() / demo["closure_leftover_stderr"]
+    assert (f"the measured slope is {left.min():.2f}-{left.max():.2f} of the prediction "
+            f"({sigmas.min():.1f}-{sigmas.max():.1f} of its error)") in text
+    assert f"What the closure leaves out is that {round(100 * (left.min() - 1))}-{round(100 * (left.max() - 1))}% of the slope" in text
+    share = demo["closure_share_leftover"]
+    assert f"{round(100 * share.max())} to {round(100 * share.min())}% of ln(gap)".replace("-", "−") in text
+    k, rr = demo["closure_share_stress"], demo["closure_share_response"]
+    assert f"closes {round(100 * k.min())}-{round(100 * k.max())}% of the gap's logarithm" in text
+    assert f"R ({rr.size and demo['response_factor'].min():.2f}-{demo['response_factor'].max():.2f}) " \
+           f"{round(100 * rr.min())}-{round(100 * rr.max())}%" in text
+    assert f"μ_pred {demo['closure_mu'].mean():.2f} against μ_eff {demo['mu_eff'].mean():.2f}" in text
