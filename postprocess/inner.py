@@ -17,7 +17,9 @@ counted back from the last row, binned by the tray's phase ``phi = omega t`` (t 
 - the friction loop: the floor's friction ``-F_x/F_z`` against ``V`` in 32 phase bins, its branches at
   ``V = +-0.25 a omega`` and its area.
 
-Errors are a jackknife over whole periods. Everything is measured in both frames (velocities relative to the tray).
+Errors are a jackknife over whole periods; those of K_core, K_mid and R add in quadrature the run-to-run scatter
+that one run cannot show (:data:`RUN_SCATTER`, measured on seed replicates). Everything is measured in both frames
+(velocities relative to the tray).
 """
 from __future__ import annotations
 
@@ -44,6 +46,12 @@ MIN_DEPTH_MASS_SHARE = 0.02
 PROFILE_PHASES_DEG = (0, 90, 180, 270)
 #: The fewest whole periods the window must hold (the jackknife needs two).
 MIN_PERIODS = 2
+#: The run-to-run scatter that one run's periods cannot show, relative to the value: a run's layer keeps a structure
+#: of its own for the whole run, its mid-plane force above all (K_mid and R scatter between seeds, anticorrelated,
+#: while their product does not). Measured on the 8 seed replicates of tests/test_replicates.py (smoke scene, 4
+#: periods a window: sd between seeds^2 - rms of the jackknife bars^2, docs/inner/replicates.csv) and combined in
+#: quadrature with the jackknife over periods (``*_stderr_periods`` in inner.json) into the reported ``*_stderr``.
+RUN_SCATTER = {"stress_ratio_core": 0.02, "stress_ratio_mid": 0.09, "response_factor": 0.08}
 
 FloatArray = NDArray[np.float64]
 Estimate = Callable[[NDArray[np.bool_]], Any]
@@ -281,7 +289,9 @@ def _stress_and_response(data: InnerData, a_omega: float, gamma_: float, mu_b: f
 
     for name, estimate in (("stress_ratio_core", k_core), ("stress_ratio_mid", k_mid), ("response_factor", response),
                            ("response_factor_phase", response_phase)):
-        values[name], values[f"{name}_stderr"] = jackknife(estimate, n)
+        values[name], values[f"{name}_stderr_periods"] = jackknife(estimate, n)
+        values[f"{name}_stderr"] = math.hypot(values[f"{name}_stderr_periods"],
+                                              RUN_SCATTER.get(name, 0.0) * values[name])
     values["log_product_stderr"] = jackknife(lambda keep: np.log(k_mid(keep) * response(keep)), n)[1]
     every = np.ones(n, bool)
     k_phase, k_phase_err = jackknife(lambda keep: _ratio(table.by_bin("sxx", keep), table.by_bin("szz", keep)), n)

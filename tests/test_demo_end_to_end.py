@@ -94,6 +94,29 @@ def test_the_floor_friction_of_every_demo_run_is_not_its_mu_eff_and_runs_csv_say
         assert float(row["basal_balance_rms"]) < 0.05 and float(row["sliding_fraction"]) > 0.9
 
 
+def test_every_demo_run_carries_its_inner_state_and_the_closure(demo):
+    """Issue 19 on the demo grid (a = 0.3 and 0.5 mm, S = 16 and 32 mm2, demo scale): K, R, the slip shares and the
+    friction loop in runs.csv for every run, and the closure's predicted slope and leftover with its error (the demo
+    point a = 0.39 mm, S = 24 mm2 is in docs/results.md, from docs/inner/demo-point.csv: leftover 1.05-1.08)."""
+    layout, _ = demo
+    with layout.results_table.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for row in rows:
+        print({k: row[k] for k in ("run_id", "mu_eff", "basal_friction", "stress_ratio_core", "stress_ratio_mid",
+                                   "response_factor", "response_factor_phase", "floor_friction_accelerating",
+                                   "floor_friction_decelerating", "closure_mu", "closure_leftover",
+                                   "closure_leftover_stderr")})
+        assert row["inner_flag"] == "ok", row["inner_reason"]
+        k_core, k_mid, response = (float(row[k]) for k in ("stress_ratio_core", "stress_ratio_mid", "response_factor"))
+        assert 0.3 < k_core < 0.8 and 0.3 < k_mid < 0.8 and 0.3 < response < 1.2
+        assert float(row["floor_friction_accelerating"]) > float(row["floor_friction_decelerating"])  # a loop
+        shares = sum(float(row[f"slip_share_{k}"]) for k in ("contact", "rolling", "shear"))
+        assert shares == pytest.approx(1.0, abs=1e-6)
+        left, err = float(row["closure_leftover"]), float(row["closure_leftover_stderr"])
+        assert math.isfinite(left) and 0 < err < 0.5 * left and 0.5 < left < 2.0
+        assert (layout.results_for_run(row["run_id"]).inner_figure.with_suffix(".png")).stat().st_size > 20_000
+
+
 def test_the_demo_prints_where_its_report_is(demo):
     layout, printed = demo
     assert f"report: {layout.report.resolve()}" in printed
@@ -120,12 +143,14 @@ def test_the_demo_report_opens_in_chromium_with_every_figure_loaded(demo, tmp_pa
     shown = images(dom)
     sources = {img["src"] for img in shown}
     assert {f"figures/{name}.png" for name in FIGURES} <= sources
+    assert {f"{run_id}/inner.png" for run_id in layout.run_ids()} <= sources, "every run's inner-state figure"
     snapshots = [s for s in sources if "/snapshots/" in s]
     assert len(snapshots) == 4 * 3, "start, middle and end of every run"
     assert shown and all(img.get("data-loaded") == "yes" for img in shown), [i for i in shown
                                                                             if i.get("data-loaded") != "yes"]
     assert f'data-images-checked="{len(shown)}"' in dom
-    for section in ("Summary", "Friction law", "DEM against the paper", "Runs", "Points (replicates combined)",
+    for section in ("Summary", "Friction law", "DEM against the paper", "Runs", "Inner state of the layer",
+                    "Points (replicates combined)",
                     "Figures", "3D snapshots and ParaView", "Core-hours", "Provenance"):
         assert f"<h2>{section}</h2>" in dom
     picture = screenshot(layout.report, tmp_path / "report.png")

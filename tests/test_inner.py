@@ -9,7 +9,7 @@ import pytest
 
 import innersynth as syn
 from campaign.errors import ReadError
-from postprocess.inner import (analyse_inner, jackknife, loop_area, loop_branches, period_window, phase_bins,
+from postprocess.inner import (RUN_SCATTER, analyse_inner, jackknife, loop_area, loop_branches, period_window, phase_bins,
                                velocity_shares)
 from postprocess.inner_series import DEPTH_COLUMNS, INNER_COLUMNS, read_depth_series, read_inner_series
 
@@ -43,7 +43,9 @@ def test_k_and_its_phase_and_depth_profiles_are_the_known_ones(known):
     v = known.values
     assert known.n_periods == 7
     assert v["stress_ratio_core"] == pytest.approx(0.5, rel=1e-9)
-    assert v["stress_ratio_core_stderr"] == pytest.approx(0.0, abs=1e-9)
+    assert v["stress_ratio_core_stderr_periods"] == pytest.approx(0.0, abs=1e-9)
+    # no scatter between periods: the bar is the run-to-run term alone
+    assert v["stress_ratio_core_stderr"] == pytest.approx(RUN_SCATTER["stress_ratio_core"] * 0.5, rel=1e-6)
     phase = np.radians(known.profiles["phase_deg"])
     assert np.allclose(known.profiles["stress_ratio_core"], 0.5 + 0.1 * np.cos(2 * phase), atol=1e-9)
     assert v["stress_ratio_phase_min"] == pytest.approx(0.4, abs=3e-3) and v["stress_ratio_phase_max"] == \
@@ -104,12 +106,12 @@ def test_the_shares_sum_to_one():
 
 def test_noise_from_period_to_period_gives_a_bar_that_covers_it():
     """With period-to-period scatter the jackknife bar is finite, and over 24 synthetic runs the scatter of K_core
-    between them over the rms of their bars is about 1 (0.7-1.4)."""
+    between them over the rms of their jackknife bars is about 1 (0.7-1.4): synthetic runs have no run-to-run part."""
     runs = [analyse_inner(syn.synthetic(noise=0.05, seed=s), syn.A, syn.F, syn.D, syn.MU_B, 2 * syn.PERIOD, 24)
             for s in range(24)]
     for name in ("stress_ratio_core", "stress_ratio_mid"):
         values = np.array([r.values[name] for r in runs])
-        bars = np.array([r.values[f"{name}_stderr"] for r in runs])
+        bars = np.array([r.values[f"{name}_stderr_periods"] for r in runs])
         ratio = values.std(ddof=1) / np.sqrt(np.mean(bars ** 2))
         assert 0.7 < ratio < 1.4, (name, ratio)
 

@@ -25,6 +25,8 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 RESULTS = DOCS / "results.md"
 DEMO = DOCS / "inner" / "demo-point.csv"
 BLOCK = re.compile(r"(<!-- inner:demo-point:start -->\n)(?P<body>.*?)(<!-- inner:demo-point:end -->)", re.S)
+REPLICATES = DOCS / "inner" / "replicates.csv"
+REPLICATE_BLOCK = re.compile(r"(<!-- inner:replicates:start -->\n)(?P<body>.*?)(<!-- inner:replicates:end -->)", re.S)
 
 
 def _pm(row: pd.Series, name: str, digits: int = 3) -> str:
@@ -114,3 +116,83 @@ def test_on_the_demo_point_the_closure_predicts_the_slope_within_its_error_and_s
     assert f"R ({rr.size and demo['response_factor'].min():.2f}-{demo['response_factor'].max():.2f}) " \
            f"{round(100 * rr.min())}-{round(100 * rr.max())}%" in text
     assert f"μ_pred {demo['closure_mu'].mean():.2f} against μ_eff {demo['mu_eff'].mean():.2f}" in text
+
+
+OVERHEAD = DOCS / "inner" / "overhead.csv"
+SCENE = DOCS / "scene.md"
+
+
+def test_the_inner_blocks_cpu_overhead_in_docs_scene_md_is_the_stored_measurement():
+    table = pd.read_csv(OVERHEAD)
+    text = " ".join(SCENE.read_text(encoding="utf-8").split())
+    side = table[table["method"] == "side_by_side"]
+    extra = 100 * (side["cpu_block_s"] / side["cpu_plain_s"] - 1)
+    assert f"costs {extra.min():.1f}-{extra.max():.1f}% of a demo run's CPU time ({extra.mean():.1f}% on average over " \
+           f"{len(side)} pairs of seed 0 run side by side" in text
+    per = table[table["method"] == "per_sample"]
+    sample_ms = 1e3 * (per["cpu_block_s"] - per["cpu_plain_s"]) / per["samples"]
+    step_ms = 1e3 * (per["cpu_plain_s"] - per["cpu_settle_s"]) / per["steps"]
+    every = 178 // 2  # inner_every_steps of the demo (4272 steps a period / 48)
+    share = 100 * sample_ms / (every * step_ms)
+    assert (f"a sample costs {sample_ms.min():.2f}-{sample_ms.max():.2f} ms against {step_ms.min():.2f}-"
+            f"{step_ms.max():.2f} ms a step, {share.min():.1f}-{share.max():.1f}% at the demo's one sample per {every} "
+            f"steps") in text
+    serial = table[table["method"] == "one_after_the_other"]
+    apart = sorted(round(100 * (b / a - 1)) for a, b in zip(serial["cpu_plain_s"], serial["cpu_block_s"]))
+    assert f"the same pairs differed by {apart[0]}% and {apart[1]}%" in text
+    assert "basal.txt identical" in " ".join(serial["note"]) and "byte for byte the same with and without it" in text
+    assert (side["samples"] == 17 * 48).all()  # 17 periods of shaking, 48 samples each
+
+
+def replicate_table(table: pd.DataFrame) -> str:
+    """The page's table of the replicate test: per quantity the mean, the sd between seeds, the rms bar and r."""
+    from test_replicates import INNER_BARS
+    lines = ["| quantity | mean | sd between seeds | rms bar | r = sd / rms |", "|---|---|---|---|---|"]
+    for name in (*INNER_BARS, "mu_eff"):
+        values, bars = table[name].to_numpy(float), table[f"{name}_stderr"].to_numpy(float)
+        sd, rms = values.std(ddof=1), math.sqrt(float(np.mean(bars ** 2)))
+        lines.append(f"| `{name}` | {values.mean():.4f} | {sd:.4f} | {rms:.4f} | {sd / rms:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def test_the_page_shows_the_stored_replicates_and_they_pass_the_replicate_tests_bounds():
+    table = pd.read_csv(REPLICATES)
+    text = RESULTS.read_text(encoding="utf-8")
+    if os.environ.get("CAMPAIGN_REGEN_GOLDEN"):
+        text = REPLICATE_BLOCK.sub(lambda m: m.group(1) + replicate_table(table) + m.group(3), text)
+        RESULTS.write_text(text, encoding="utf-8")
+    body = REPLICATE_BLOCK.search(text)
+    assert body and body["body"] == replicate_table(table), "docs/results.md's replicate table is not replicates.csv's"
+    import test_replicates
+    assert len(table) == test_replicates.REPLICATES and (table["inner_flag"] == "ok").all()
+    assert np.allclose(table["planned_section_m2"], test_replicates.GRID["section_mm2"][0] * 1e-6)
+    for name in test_replicates.INNER_BARS:
+        r = table[name].std(ddof=1) / math.sqrt(float(np.mean(table[f"{name}_stderr"] ** 2)))
+        assert 0.3 < r <= 1.5, (name, r)
+    from postprocess.inner import RUN_SCATTER
+    flat = " ".join(text.split())
+    assert (f"{RUN_SCATTER['stress_ratio_core']:.0%} for K_core, {RUN_SCATTER['stress_ratio_mid']:.0%} for K_mid, "
+            f"{RUN_SCATTER['response_factor']:.0%} for R") in flat
+
+
+def test_the_run_to_run_terms_share_is_the_stored_one():
+    """What the page says the jackknife alone gave on the replicates (the bars with the run-to-run term taken out)."""
+    from postprocess.inner import RUN_SCATTER
+    table = pd.read_csv(REPLICATES)
+    text = " ".join(RESULTS.read_text(encoding="utf-8").split())
+
+    def r_periods(name):
+        alone = np.sqrt(table[f"{name}_stderr"] ** 2 - (RUN_SCATTER[name] * table[name]) ** 2)
+        return table[name].std(ddof=1) / math.sqrt(float(np.mean(alone ** 2)))
+
+    core, mid, response = (r_periods(n) for n in ("stress_ratio_core", "stress_ratio_mid", "response_factor"))
+    assert f"gave r = {core:.2f} (K_core), {mid:.2f} (K_mid) and {response:.2f} (R)" in text
+    import test_replicates
+    others = [table[n].std(ddof=1) / math.sqrt(float(np.mean(table[f"{n}_stderr"] ** 2)))
+              for n in test_replicates.INNER_BARS if n not in RUN_SCATTER and n != "closure_leftover"]
+    assert f"(the jackknife alone: r {min(others):.2f}-{max(others):.2f})" in text
+    left = table["closure_leftover"].std(ddof=1) / math.sqrt(float(np.mean(table["closure_leftover_stderr"] ** 2)))
+    assert f"r = {left:.2f} with the jackknife of the product alone" in text
+    demo = pd.read_csv(DEMO).sort_values("seed").iloc[0]
+    alone = math.sqrt(demo["stress_ratio_mid_stderr"] ** 2 - (RUN_SCATTER["stress_ratio_mid"] * demo["stress_ratio_mid"]) ** 2)
+    assert f"(K_mid ± {alone:.3f} becomes ± {demo['stress_ratio_mid_stderr']:.2f})" in text

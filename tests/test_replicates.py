@@ -104,6 +104,32 @@ def test_the_section_is_that_of_the_compacted_layer(replicates: CampaignLayout) 
             row["packing_fraction_start"]) / float(row["packing_fraction"]), rel=0.01)
 
 
+#: The inner state's numbers whose bars the replicates check (docs/results.md, "The inner state's bars against seed
+#: replicates"; measured: docs/inner/replicates.csv). The bars of K_core, K_mid and R add a run-to-run term measured
+#: on this scene (postprocess.inner.RUN_SCATTER): without it their r was 1.45, 2.27 and 1.85; the others are the
+#: jackknife over periods alone (measured r 0.51-1.03).
+INNER_BARS = ("stress_ratio_core", "stress_ratio_mid", "response_factor", "response_factor_phase", "slip_share_contact",
+              "floor_friction_accelerating", "floor_friction_decelerating", "floor_friction_loop_area",
+              "closure_leftover")
+
+
+def test_the_inner_states_bars_hold_against_the_replicates(replicates: CampaignLayout) -> None:
+    """The same statistic r = sd / rms bar and the same bounds as mu_eff's, for K, R, the slip, the loop and the
+    closure's leftover (each window holds the last 4 periods of the 7)."""
+    rows = _rows(replicates.results_table)
+    assert all(row["inner_flag"] == "ok" and int(row["inner_periods"]) == 4 for row in rows), \
+        [(r["seed"], r["inner_flag"], r["inner_reason"]) for r in rows]
+    for name in INNER_BARS:
+        values = np.array([float(r[name]) for r in rows])
+        bars = np.array([float(r[f"{name}_stderr"]) for r in rows])
+        sd, rms = float(np.std(values, ddof=1)), float(np.sqrt(np.mean(bars**2)))
+        print(f"{name}: mean {values.mean():.4f}, sd {sd:.4f}, rms bar {rms:.4f}, r {sd / rms:.2f}")
+        assert np.all(np.isfinite(values)) and np.all(bars > 0), (name, values.tolist(), bars.tolist())
+        assert 0.3 < sd / rms <= 1.5, (name, sd, rms, values.tolist(), bars.tolist())
+    k = np.array([float(r["stress_ratio_core"]) for r in rows])
+    assert 0.35 < k.mean() < 0.55  # measured 0.45: far from the paper's isotropic 1
+
+
 LOW_ROLLING = 0.05  # against the default 0.2
 
 
