@@ -37,6 +37,7 @@
         report.html        the campaign report (figures/ beside it)
         figures/           the paper's figures from this campaign, PNG and SVG
         points.csv         one row per driving point: its seed replicates combined
+        inner_study.csv    the inner-state study's table: mu_eff, mu_b, K, R against H per point (studies.inner_study)
         <run_id>/          per-run results of postprocess (ResultPaths):
           spreading.csv, local_friction.csv, profiles.csv, summary.json,
           inner.json, inner.png and inner.svg (the layer's inner state: postprocess.inner),
@@ -367,6 +368,11 @@ class CampaignLayout:
 
     def points_table_for(self, variant: str | None = None) -> Path:
         return self.results_folder(variant) / "points.csv"
+
+    @property
+    def inner_study_table(self) -> Path:
+        """The inner-state study's table: per point mu_eff, mu_b, K and R against H (studies.inner_study)."""
+        return self.results_dir / "inner_study.csv"
 
     @property
     def friction_law(self) -> Path:
