@@ -50,7 +50,7 @@ def closure_words(row: pd.Series) -> str:
         return "cannot be stated here (no floor friction, no response factor or no measured slope)"
     verdict = ("within its error" if math.isfinite(left_err) and abs(left - 1.0) <= 2.0 * left_err else
                f"{abs(left - 1.0) / left_err:.1f} errors off" if math.isfinite(left_err) and left_err > 0 else "")
-    return (f"predicts dW³/dt = {predicted * 1e9:.4g} mm³/s from μ_b against {measured * 1e9:.4g} measured: the "
+    return (f"predicts dW³/dt = {predicted * 1e9:.0f} mm³/s from μ_b against {measured * 1e9:.0f} measured: the "
             f"measured slope is {left:.3f} ± {left_err:.3f} of the prediction ({verdict}); of ln(slope/slope at "
             f"μ_b) K closes {_value(row, 'closure_share_stress'):.0%}, R {_value(row, 'closure_share_response'):.0%}, "
             f"{_value(row, 'closure_share_leftover'):.0%} is left")

@@ -170,3 +170,35 @@ def test_depth_series_keeps_the_fewest_bins_and_sums_means_times_counts(tmp_path
     path.write_text(text.replace("356 4", "356 x"))
     with pytest.raises(ReadError, match="step bins"):
         read_depth_series(path)
+
+
+# --- the figure and the report's section -------------------------------------------------------------------------
+
+def test_the_runs_figure_is_drawn_from_the_measured_numbers(known, tmp_path):
+    from postprocess.figures.inner import draw_inner_state
+    png, svg = draw_inner_state(known.values, known.profiles, tmp_path / "inner", "synthetic")
+    assert png.stat().st_size > 20_000
+    text = svg.read_text()
+    for label in ("tray phase ωt (deg)", "K = Σσxx / Σσzz (–)", "V / aω (–)", "−F_x / F_z (–)",
+                  "height of the bin's centre z / d (–)", f"Coulomb at μ_b = {syn.MU_B:.3f}", "ωt = 90°"):
+        assert label in text, label
+
+
+def test_the_reports_section_shows_each_runs_numbers_closure_and_figure(known, tmp_path):
+    import pandas as pd
+    from campaign.layout import CampaignLayout
+    from postprocess.figures.inner import draw_inner_state
+    from postprocess.inner_report import inner_section
+    layout = CampaignLayout(tmp_path)
+    draw_inner_state(known.values, known.profiles, layout.results_for_run("run_a").inner_figure)
+    row = {"run_id": "run_a", "inner_flag": "ok", "inner_reason": "7 periods", "mu_eff": 0.67, "mu_eff_stderr": 0.02,
+           "basal_friction": 0.37, "w3_slope_m3_s": 7.6e-5, "closure_slope_m3_s": 7.2e-5, "closure_leftover": 1.05,
+           "closure_leftover_stderr": 0.07, "closure_share_stress": 0.62, "closure_share_response": 0.43,
+           "closure_share_leftover": -0.05, "closure_mu": 0.70, "closure_mu_stderr": 0.02,
+           **{k: v for k, v in known.values.items() if not k.startswith("check")}}
+    table = pd.DataFrame([row, {"run_id": "run_b", "inner_flag": "no_series", "inner_reason": "planned before"}])
+    page = inner_section(layout, table)
+    assert 'src="run_a/inner.png"' in page and "run_b: no inner-state figure (no_series)" in page
+    assert f"{known.values['stress_ratio_core']:.3f} ± {known.values['stress_ratio_core_stderr']:.3f}" in page
+    assert "predicts dW³/dt = 72000 mm³/s from μ_b against 76000 measured" in page
+    assert "1.050 ± 0.070 of the prediction (within its error)" in page and "K closes 62%, R 43%, -5% is left" in page
