@@ -196,3 +196,25 @@ def test_the_run_to_run_terms_share_is_the_stored_one():
     demo = pd.read_csv(DEMO).sort_values("seed").iloc[0]
     alone = math.sqrt(demo["stress_ratio_mid_stderr"] ** 2 - (RUN_SCATTER["stress_ratio_mid"] * demo["stress_ratio_mid"]) ** 2)
     assert f"(K_mid ± {alone:.3f} becomes ± {demo['stress_ratio_mid_stderr']:.2f})" in text
+
+
+def test_the_demo_points_prose_is_its_table(demo):
+    text = " ".join(RESULTS.read_text(encoding="utf-8").split())
+
+    def span(name, scale=1.0, digits=2, unit=""):
+        values = demo[name] * scale
+        low, high = f"{values.min():.{digits}f}", f"{values.max():.{digits}f}"
+        return low + unit if low == high else f"{low}-{high}{unit}"
+
+    assert f"K ({span('stress_ratio_mid')}) closes" in text and f"R ({span('response_factor')})" in text
+    assert (f"of the top's velocity {span('slip_share_contact', 100, 0)}% is contact slip at the floor, "
+            f"{span('slip_share_rolling', 100, 0)}% the rolling of the grains touching it, "
+            f"{span('slip_share_shear', 100, 0)}% shear through the bulk") in text
+    ratio = demo["floor_friction_accelerating"] / demo["floor_friction_decelerating"]
+    assert (f"accelerating branch ({span('floor_friction_accelerating')} at 0.25 aω) is {ratio.min():.1f}-"
+            f"{ratio.max():.1f} times its decelerating one ({span('floor_friction_decelerating')})") in text
+    above = demo[["stress_ratio_z2", "stress_ratio_z3", "stress_ratio_z4"]].to_numpy()
+    assert (f"a first grain layer at K = {span('stress_ratio_z1')} with {above.min():.2f}-{above.max():.2f} above "
+            f"it") in text
+    assert (demo["stress_ratio_core"] - demo["stress_ratio_mid"]).abs().max() < 0.03
+    assert "agrees with K_mid within 0.03 at the demo point" in text
