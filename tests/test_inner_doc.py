@@ -218,3 +218,17 @@ def test_the_demo_points_prose_is_its_table(demo):
             f"it") in text
     assert (demo["stress_ratio_core"] - demo["stress_ratio_mid"]).abs().max() < 0.03
     assert "agrees with K_mid within 0.03 at the demo point" in text
+
+
+def test_run_json_md_names_the_inner_files_columns_as_the_deck_writes_them_and_their_size():
+    from postprocess.inner_series import DEPTH_COLUMNS, INNER_COLUMNS
+    text = " ".join((DOCS / "run-json.md").read_text(encoding="utf-8").split())
+    deck = (DOCS.parent / "tests" / "golden" / "decks" / "tray.liggghts").read_text()
+    title = re.search(r'^fix inner all ave/time .* title2 "# ([^"]+)"$', deck, re.M)
+    assert title and tuple(title.group(1).split()) == INNER_COLUMNS
+    spatial = re.search(r"^fix inner_depth all ave/spatial \d+ \d+ \d+ z lower \S+ (.+?) norm all", deck, re.M)
+    assert spatial and tuple(spatial.group(1).split()) == DEPTH_COLUMNS
+    assert f"`{' '.join(INNER_COLUMNS)}`" in text and f"`Bin Coord Ncount {' '.join(DEPTH_COLUMNS)}`" in text
+    sizes = pd.read_csv(OVERHEAD).dropna(subset=["inner_bytes"]).iloc[0]
+    assert (f"A demo run writes about {sizes['inner_bytes'] / 1e6:.1f} MB of `inner.txt` and "
+            f"{sizes['inner_depth_bytes'] / 1e6:.1f} MB of `inner_depth.txt`") in text
