@@ -71,5 +71,5 @@ def campaign(truth: Truth, rng: np.random.Generator, amplitudes_mm=(0.25, 0.39, 
                 t, w, h = frames(a, frequency_hz, section, start, mu_inf, truth, rng,
                                  run_offset=run_scatter * rng.standard_normal(), **noise)
                 windows = independent_windows(t, w, h, section, a, frequency_hz)
-                runs.append(RunWindows(f"a{a_mm}_H{start}_r{rep}", f"a{a_mm}", D, windows))
+                runs.append(RunWindows(f"a{a_mm}_H{start}_r{rep}", f"a{a_mm}", D, windows, f"a{a_mm}_H{start}"))
     return runs

@@ -117,7 +117,7 @@ def _draw(seed: int) -> tuple[list[RunWindows], list[tuple]]:
                                  run_offset=0.01 * rng.standard_normal())
                 raw.append((t, w, h, section, a))
                 runs.append(RunWindows(f"a{a_mm}_H{start}_r{rep}", f"a{a_mm}", D,
-                                       independent_windows(t, w, h, section, a, 28.0)))
+                                       independent_windows(t, w, h, section, a, 28.0), f"a{a_mm}_H{start}"))
     return runs, raw
 
 

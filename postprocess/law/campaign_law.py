@@ -4,7 +4,9 @@ Reads ``results/runs.csv`` and every ok run's ``spreading.csv`` (through :mod:`c
 cuts each run's fitted frames into independent windows, and fits Eq. (9) across runs
 (:mod:`postprocess.law.height`), then ``mu_P(I)``, ``zeta`` and Eq. (10) (:mod:`postprocess.law.inertial`).
 A driving condition is one (a, f) pair (and d, when the campaign varies it): its runs (sections,
-replicates, any other knob) share one ``mu_inf``. Runs not flagged ``ok`` are left out, with their flag.
+replicates, any other knob) share one ``mu_inf``; its seed replicates (runs of one point: every run parameter but
+the seed, from ``results/points.csv``) measure the run-to-run offset. Runs not flagged ``ok`` are left out, with
+their flag.
 
 Writes, atomically: ``results/friction_law.json`` (every parameter with its error and status,
 the levels tried and why each was rejected, the noise model, the trend, the paper's values) and
@@ -71,10 +73,33 @@ def _conditions(table: pd.DataFrame) -> dict[str, str]:
             for r in table.itertuples()}
 
 
+#: Without results/points.csv, runs with these runs.csv columns equal are taken for seed replicates.
+REPLICATE_COLUMNS = ("amplitude_m", "frequency_hz", "planned_section_m2", "grain_diameter_m")
+
+
+def replicate_points(layout: CampaignLayout, table: pd.DataFrame) -> dict[str, str]:
+    """run_id -> its point (seed replicates share one): from results/points.csv's ``run_ids`` where it lists the run,
+    else the runs.csv columns of :data:`REPLICATE_COLUMNS`."""
+    points: dict[str, str] = {}
+    if layout.points_table.is_file():
+        listed = pd.read_csv(layout.points_table)
+        if {"point_id", "run_ids"} <= set(listed.columns):
+            for row in listed.itertuples():
+                for run_id in str(row.run_ids).split():
+                    points[run_id] = f"point:{row.point_id}"
+    columns = [c for c in REPLICATE_COLUMNS if c in table.columns]
+    for row in table.itertuples():
+        run_id = str(row.run_id)
+        if run_id not in points and columns:
+            points[run_id] = "columns:" + "_".join(f"{getattr(row, c)!r}" for c in columns)
+    return points
+
+
 def law_inputs(layout: CampaignLayout, table: pd.DataFrame) -> tuple[list[RunWindows], dict[str, Condition],
                                                                      dict[str, str], dict[str, int]]:
     """The windows of every ok run, the conditions, the runs left out (and why), frames per window."""
     keys = _conditions(table)
+    replicates = replicate_points(layout, table)
     runs: list[RunWindows] = []
     excluded: dict[str, str] = {}
     frames_per_window: dict[str, int] = {}
@@ -93,7 +118,7 @@ def law_inputs(layout: CampaignLayout, table: pd.DataFrame) -> tuple[list[RunWin
         windows = independent_windows(fitted["t_s"], fitted["width_m"], fitted["height_m"], float(row.section_m2),
                                       float(row.amplitude_m), float(row.frequency_hz))
         frames_per_window[run_id] = windows.frames_per_window
-        runs.append(RunWindows(run_id, keys[run_id], float(row.grain_diameter_m), windows))
+        runs.append(RunWindows(run_id, keys[run_id], float(row.grain_diameter_m), windows, replicates.get(run_id, "")))
         members.setdefault(keys[run_id], []).append(run_id)
     conditions = {}
     for row in table.itertuples():

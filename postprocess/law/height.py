@@ -8,8 +8,11 @@ Steps, for the fitted frames of every run:
    in each, the slope of ``W^3`` gives a local ``mu`` (the inverse of Eq. (8)) at the window's mean
    height ``H``.
 2. **The law with an honest covariance** (:mod:`postprocess.law.gls`): neighbouring windows of a run
-   are correlated (AR(1), estimated), and runs differ by an offset beyond the law (estimated where a
-   driving condition has several runs: replicates or sections).
+   are correlated (AR(1), estimated), and runs differ by an offset beyond the law. The offset is set once,
+   before any law is fitted, from the seed replicates (runs of one driving point and section that differ
+   only by their seed), or, without any, from the seeds' scatter measured in this project
+   (:data:`DEFAULT_SEED_SCATTER`): never a free parameter of a law, which could take the difference between
+   sections (the height signal) for an offset.
 3. **Only what the data pin.** Models are tried from the richest down (:data:`LEVELS`), and the first
    whose every parameter is pinned is the law: ``free`` (mu_0, N and every mu_inf fitted), then
    ``paper_n`` (N held at the paper's 7.8, said so), then ``height_independent`` (one mu per condition,
@@ -17,8 +20,10 @@ Steps, for the fitted frames of every run:
    its value (a friction coefficient) or :data:`MAX_REL_STDERR` of it (N), it lies inside its physical
    range, and the search did not end on a bound. Each rejected level is kept with its reason and its
    values, so a reader sees, e.g., "N = 114 +/- 2400: not pinned".
-4. **The trend** ``d mu / d(H/d)`` (one slope shared, an intercept per condition), which answers
-   whether thin layers have less friction (the paper) or more, whatever level is pinned.
+4. **The trend** ``d mu / d(H/d)`` (one slope shared, an intercept per condition; and a slope per
+   condition), which answers whether thin layers have less friction (the paper) or more, whatever level is
+   pinned; and the **direction** of the fitted Eq. (9): ``mu_inf - mu_0`` per condition, positive in the
+   paper, negative for a law the other way round.
 
 The parabola ``mu_P(I)``, ``zeta`` and Eq. (10) built on this are in :mod:`postprocess.law.inertial`.
 """
@@ -51,6 +56,12 @@ MU_RANGE = (0.0, 3.0)
 MIN_HEIGHT_SPAN_D = 1.0
 #: A condition needs at least this many windows.
 MIN_WINDOWS_PER_CONDITION = 2
+#: The seeds' scatter of mu_eff a campaign without seed replicates is given (docs/results.md): the sd between 24
+#: seeds at the demo point (a = 0.39 mm, f = 28 Hz, S = 24 mm^2; 0.018), the larger of the two measured (8 seeds
+#: of the smoke point of tests/test_replicates.py scatter by 0.008).
+DEFAULT_SEED_SCATTER = 0.018
+DEFAULT_SEED_SCATTER_BASIS = ("measured between 24 seeds at the demo point a = 0.39 mm, f = 28 Hz, S = 24 mm^2; "
+                              "docs/results.md")
 #: The levels tried, richest first.
 LEVELS = ("free", "paper_n", "height_independent")
 LEVEL_MEANING = {
@@ -112,12 +123,18 @@ def independent_windows(t_s: ArrayLike, width_m: ArrayLike, height_m: ArrayLike,
 
 @dataclass(frozen=True)
 class RunWindows:
-    """One run's windows and what the law needs of the run."""
+    """One run's windows and what the law needs of the run. ``point`` names its seed replicates: runs that share
+    it differ only by their seed (empty: a point of its own)."""
 
     run_id: str
     condition: str
     grain_diameter_m: float
     windows: Windows
+    point: str = ""
+
+    @property
+    def replicate_key(self) -> str:
+        return self.point or f"run:{self.run_id}"
 
 
 @dataclass(frozen=True)
@@ -177,6 +194,11 @@ class HeightLaw:
     run_ids: list[str]
     height_span_d: tuple[float, float]
     excluded: dict[str, str] = field(default_factory=dict)
+    offset: gls.RunOffset | None = None
+    trend_by_condition: dict[str, Estimate] = field(default_factory=dict)
+    contrast: dict[str, Estimate] = field(default_factory=dict)
+    direction: str = "unresolved"
+    point_of_run: dict[str, str] = field(default_factory=dict)
 
     def covariance_of(self, names: list[str]) -> FloatArray:
         """The covariance of the named fitted parameters of the accepted level (NaN where not fitted)."""
@@ -202,8 +224,10 @@ def _points(runs: list[RunWindows], conditions: list[str]) -> tuple[gls.Points, 
     height_d = np.concatenate([r.windows.height_m / r.grain_diameter_m for r in runs])
     cond = np.concatenate([np.full(r.windows.mu.size, conditions.index(r.condition)) for r in runs])
     run = np.concatenate([np.full(r.windows.mu.size, k) for k, r in enumerate(runs)])
+    keys = list(dict.fromkeys(r.replicate_key for r in runs))
+    group = np.concatenate([np.full(r.windows.mu.size, keys.index(r.replicate_key)) for r in runs])
     return gls.Points(mu=mu, height_d=height_d, condition=cond.astype(np.int64), run=run.astype(np.int64),
-                         run_blocks=tuple(blocks), n_conditions=len(conditions)), noise
+                      run_blocks=tuple(blocks), n_conditions=len(conditions), group=group.astype(np.int64)), noise
 
 
 def _onehot(points: gls.Points) -> FloatArray:
@@ -226,9 +250,17 @@ def _models(conditions: list[str], n_bounds: tuple[float, float]) -> dict[str, g
         "free": gls.Model(("mu_0",) + mu_inf, _eq9_design, "n_grains", _eq9_derivative, n_bounds),
         "paper_n": gls.Model(("mu_0",) + mu_inf, lambda p, _: _eq9_design(p, N_GRAINS)),
         "height_independent": gls.Model(mu_inf, lambda p, _: _onehot(p)),
-        "trend": gls.Model(mu_inf + ("trend",), lambda p, _: np.column_stack(
-            [_onehot(p), p.height_d - p.height_d.mean()])),
+        "trend": trend_model(conditions),
+        "trend_by_condition": gls.Model(mu_inf + tuple(f"trend[{c}]" for c in conditions),
+                                        lambda p, _: np.column_stack([_onehot(p), (p.height_d - p.height_d.mean())
+                                                                      [:, None] * _onehot(p)])),
     }
+
+
+def trend_model(conditions: list[str]) -> gls.Model:
+    """``mu = c_condition + trend (H/d - mean H/d)``: an intercept per condition, one slope (per grain diameter)."""
+    return gls.Model(tuple(f"mu_inf[{c}]" for c in conditions) + ("trend",), lambda p, _: np.column_stack(
+        [_onehot(p), p.height_d - p.height_d.mean()]))
 
 
 def mu_pinned(value: float, stderr: float) -> bool:
@@ -267,6 +299,32 @@ def _trend_verdict(trend: Estimate) -> str:
     return "no height dependence resolved: the trend is within 2 standard errors of 0"
 
 
+#: The direction of a fitted Eq. (9): mu_inf - mu_0 beyond this many standard errors (resolved, as the
+#: comparison with the paper calls a difference: postprocess.comparison.APART_SIGMAS).
+DIRECTION_SIGMAS = 3.0
+DIRECTIONS = {
+    "paper": "mu_0 below mu_inf: thin layers have less friction, as in the paper",
+    "inverted": "mu_0 above mu_inf: the law the other way round from the paper's (thin layers have more friction)",
+    "mixed": "mu_0 below mu_inf at some conditions and above it at others",
+    "unresolved": "mu_inf - mu_0 is within 3 standard errors of 0 at every condition (or no Eq. (9) pinned)",
+}
+
+
+def _contrast(level: str, fit: gls.GlsFit | None, law_conditions: list[str], mu_inf: dict[str, Estimate],
+              mu_0: Estimate, covariance_of) -> tuple[dict[str, Estimate], str]:
+    """``mu_inf - mu_0`` per condition with its error, and the direction of the law (:data:`DIRECTIONS`)."""
+    if fit is None or level not in ("free", "paper_n"):
+        return {}, "unresolved"
+    out = {}
+    for c in law_conditions:
+        cov = covariance_of(["mu_0", f"mu_inf[{c}]"])
+        err = math.sqrt(max(cov[0, 0] + cov[1, 1] - 2 * cov[0, 1], 0.0))
+        out[c] = Estimate(mu_inf[c].value - mu_0.value, err, "fitted")
+    above = any(e.value > DIRECTION_SIGMAS * e.stderr for e in out.values())
+    below = any(e.value < -DIRECTION_SIGMAS * e.stderr for e in out.values())
+    return out, ("mixed" if above and below else "paper" if above else "inverted" if below else "unresolved")
+
+
 def _conditions(runs: list[RunWindows]) -> tuple[list[RunWindows], list[str], dict[str, str]]:
     excluded: dict[str, str] = {}
     usable = [r for r in runs if r.windows.mu.size and np.all(np.isfinite(r.windows.mu))]
@@ -287,15 +345,21 @@ def _conditions(runs: list[RunWindows]) -> tuple[list[RunWindows], list[str], di
     return usable, conditions, excluded
 
 
-def fit_height_law_across(runs: list[RunWindows], n_bounds: tuple[float, float] = (0.3, 1000.0)) -> HeightLaw:
+def fit_height_law_across(runs: list[RunWindows], n_bounds: tuple[float, float] = (0.3, 1000.0),
+                          seed_scatter: float = DEFAULT_SEED_SCATTER,
+                          seed_scatter_basis: str = DEFAULT_SEED_SCATTER_BASIS) -> HeightLaw:
     """Eq. (9) across runs, pinned parameters only (see the module docstring).
 
     Parameters
     ----------
     runs : list of RunWindows
-        Every run's independent windows; runs of one driving condition share ``condition``.
+        Every run's independent windows; runs of one driving condition share ``condition``, seed replicates
+        ``point``.
     n_bounds : (float, float)
         Search range of ``N`` (grain diameters).
+    seed_scatter, seed_scatter_basis : float, str
+        The seeds' scatter of mu_eff (dimensionless) for a campaign without seed replicates, and where it was
+        measured (:data:`DEFAULT_SEED_SCATTER`).
 
     Returns
     -------
@@ -308,6 +372,7 @@ def fit_height_law_across(runs: list[RunWindows], n_bounds: tuple[float, float] 
         return HeightLaw("none", nothing, nothing, {}, nothing, nothing.reason, [], {}, None, None, [], [],
                          (math.nan, math.nan), excluded)
     points, frame_noise = _points(usable, conditions)
+    offset = gls.run_offset(points, seed_scatter, seed_scatter_basis)
     span = (float(points.height_d.min()), float(points.height_d.max()))
     models = _models(conditions, n_bounds)
     attempts: list[Attempt] = []
@@ -324,16 +389,21 @@ def fit_height_law_across(runs: list[RunWindows], n_bounds: tuple[float, float] 
             attempts.append(Attempt(level, False, f"{points.n} windows for {n_params} parameters: too few runs "
                                                   f"or windows", {}))
             continue
-        fit = gls.fit(points, model)
+        fit = gls.fit(points, model, offset)
         reasons = _why_not_pinned(fit)
         attempts.append(Attempt(level, not reasons, "; ".join(reasons) or "every parameter pinned", _values(fit)))
         if not reasons:
             accepted = (level, fit)
             break
     trend = left_out(f"H spans only {span[0]:.2f}-{span[1]:.2f} d: too narrow for a trend") if narrow else None
+    by_condition: dict[str, Estimate] = {}
     if trend is None and points.n >= len(conditions) + 3:
-        tfit = gls.fit(points, models["trend"])
+        tfit = gls.fit(points, models["trend"], offset)
         trend = Estimate(tfit.value("trend"), tfit.stderr("trend"), "fitted")
+        if len(conditions) > 1 and points.n >= 2 * len(conditions) + 2:
+            cfit = gls.fit(points, models["trend_by_condition"], offset)
+            by_condition = {c: Estimate(cfit.value(f"trend[{c}]"), cfit.stderr(f"trend[{c}]"), "fitted")
+                            for c in conditions}
     elif trend is None:
         trend = left_out(f"{points.n} windows: too few for a trend")
     if accepted is None:
@@ -346,12 +416,18 @@ def fit_height_law_across(runs: list[RunWindows], n_bounds: tuple[float, float] 
         mu_0, n_grains = _shared(level, fit, attempts)
     noise = {"frame_correlation": frame_noise.rho, "frame_correlation_at_bound": frame_noise.rho_at_bound,
              "width_noise": dict(zip([r.run_id for r in usable], frame_noise.sigma)),
-             "n_windows": points.n, "n_runs": len(usable)}
+             "n_windows": points.n, "n_runs": len(usable), "run_scatter": offset.offset_sd,
+             "run_scatter_estimated": offset.measured, "run_scatter_source": offset.source,
+             "run_scatter_basis": offset.basis, "seed_scatter": offset.seed_scatter,
+             "replicate_points": offset.replicate_points, "replicate_runs": offset.replicate_runs,
+             "within_scale": math.sqrt(offset.within_scale) if offset.within_scale >= 0 else math.nan}
     if fit is not None:
-        noise.update(scale=math.sqrt(fit.sigma2), run_scatter=fit.run_scatter,
-                     run_scatter_estimated=fit.lambda_estimated, run_ratio=fit.run_ratio, dof=fit.dof)
-    return HeightLaw(level, mu_0, n_grains, mu_inf, trend, _trend_verdict(trend), attempts, noise, points, fit,
-                     conditions, [r.run_id for r in usable], span, excluded)
+        noise.update(scale=math.sqrt(fit.sigma2), run_ratio=fit.run_ratio, dof=fit.dof)
+    law = HeightLaw(level, mu_0, n_grains, mu_inf, trend, _trend_verdict(trend), attempts, noise, points, fit,
+                    conditions, [r.run_id for r in usable], span, excluded, offset, by_condition,
+                    point_of_run={r.run_id: r.replicate_key for r in usable})
+    law.contrast, law.direction = _contrast(level, fit, conditions, mu_inf, mu_0, law.covariance_of)
+    return law
 
 
 def _shared(level: str, fit: gls.GlsFit, attempts: list[Attempt]) -> tuple[Estimate, Estimate]:
