@@ -6,7 +6,7 @@ cuts each run's fitted frames into independent windows, and fits Eq. (9) across 
 A driving condition is one (a, f) pair (and d, when the campaign varies it): its runs (sections,
 replicates, any other knob) share one ``mu_inf``; its seed replicates (runs of one point: every run parameter but
 the seed, from ``results/points.csv``) measure the run-to-run offset. Runs not flagged ``ok`` are left out, with
-their flag.
+their flag. Each run is also set beside the paper's Eq. (10) at its own heights and I (:mod:`postprocess.law.paper`).
 
 Writes, atomically: ``results/friction_law.json`` (every parameter with its error and status,
 the levels tried and why each was rejected, the noise model, the trend, the paper's values) and
@@ -26,9 +26,12 @@ from campaign import atomic
 from campaign.layout import CampaignLayout
 from physics.frictionlaws import deep_layer_friction
 from physics.theory import gamma, inertial_number
-from postprocess.law.height import (LEVEL_MEANING, PAPER, HeightLaw, RunWindows, fit_height_law_across,
-                                independent_windows)
+from postprocess.law.height import (DIRECTIONS, LEVEL_MEANING, PAPER, HeightLaw, RunWindows, fit_height_law_across,
+                                     independent_windows)
 from postprocess.law.inertial import DeepParabola, ZetaPoints, equation_10, fit_deep_parabola, zeta_points
+from postprocess.law.paper import (DeepAgainstPaper, PaperComparison, deep_against_paper, paper_trend,
+                                    runs_against_paper)
+from postprocess.law.runtrend import RunTrend, run_trend
 from postprocess.spreading import USABLE_FLAGS
 
 WINDOW_COLUMNS = ["run_id", "condition", "t_s", "height_m", "height_d", "mu", "mu_stderr", "zeta", "zeta_stderr"]
@@ -57,6 +60,10 @@ class CampaignLaw:
     conditions: dict[str, Condition]
     windows: pd.DataFrame
     frames_per_window: dict[str, int]
+    paper: PaperComparison
+    paper_trend: float
+    paper_deep: DeepAgainstPaper
+    run_trend: RunTrend
 
 
 def condition_key(amplitude_m: float, frequency_hz: float, grain_diameter_m: float | None = None) -> str:
@@ -132,13 +139,22 @@ def law_inputs(layout: CampaignLayout, table: pd.DataFrame) -> tuple[list[RunWin
 
 def campaign_law(layout: CampaignLayout, table: pd.DataFrame) -> CampaignLaw:
     """Fit the law of the campaign whose runs.csv is ``table`` (nothing written)."""
-    runs, conditions, excluded, per_window = law_inputs(layout, table)
+    return law_of_runs(*law_inputs(layout, table))
+
+
+def law_of_runs(runs: list[RunWindows], conditions: dict[str, Condition], excluded: dict[str, str],
+                frames_per_window: dict[str, int]) -> CampaignLaw:
+    """The law of these runs' windows (:func:`law_inputs` gives them from a campaign folder; tests make them)."""
     law = fit_height_law_across(runs)
     law.excluded = {**excluded, **law.excluded}
-    parabola = fit_deep_parabola(law, {k: c.inertial_number for k, c in conditions.items()})
+    inertial_numbers = {k: c.inertial_number for k, c in conditions.items()}
+    parabola = fit_deep_parabola(law, inertial_numbers)
     zeta = zeta_points(law)
     windows = _window_table(runs, law, zeta)
-    return CampaignLaw(law, parabola, zeta, conditions, windows, per_window)
+    paper = runs_against_paper(law, inertial_numbers)
+    return CampaignLaw(law, parabola, zeta, conditions, windows, frames_per_window, paper,
+                       paper_trend(law, inertial_numbers), deep_against_paper(law, inertial_numbers),
+                       run_trend(paper.runs))
 
 
 def _window_table(runs: list[RunWindows], law: HeightLaw, zeta: ZetaPoints) -> pd.DataFrame:
@@ -189,7 +205,19 @@ def law_document(result: CampaignLaw) -> dict[str, Any]:
                "condition",
         "level": law.level, "level_meaning": LEVEL_MEANING.get(law.level, "no level of the law is pinned"),
         "mu_0": law.mu_0.as_dict(), "n_grains": law.n_grains.as_dict(), "mu_inf": mu_inf,
-        "trend": {"d_mu_d_height_d": law.trend.as_dict(), "verdict": law.trend_verdict},
+        "trend": {"d_mu_d_height_d": law.trend.as_dict(), "verdict": law.trend_verdict,
+                  "by_condition": {c: e.as_dict() for c, e in law.trend_by_condition.items()},
+                  "paper": result.paper_trend},
+        "direction": {"value": law.direction, "meaning": DIRECTIONS[law.direction],
+                      "mu_inf_minus_mu_0": {c: e.as_dict() for c, e in law.contrast.items()}},
+        "run_trend": {"d_mu_d_height_d": result.run_trend.slope.as_dict(),
+                      "by_condition": {c: e.as_dict() for c, e in result.run_trend.by_condition.items()},
+                      "paper": result.run_trend.paper, "paper_by_condition": result.run_trend.paper_by_condition,
+                      "chi2": result.run_trend.chi2, "dof": result.run_trend.dof,
+                      "widened_by": result.run_trend.widened_by,
+                      "note": "each run one point (paper_law.runs: mu and height_mean_d), errors with the seeds' "
+                              "scatter; the trend across runs of other heights, not a run's drift within itself"},
+        "paper_law": _paper_block(result.paper, result.paper_deep),
         "attempts": [{"level": a.level, "accepted": a.accepted, "reason": a.reason,
                       "values": {k: {"value": v, "stderr": e} for k, (v, e) in a.values.items()}}
                      for a in law.attempts],
@@ -211,6 +239,18 @@ def law_document(result: CampaignLaw) -> dict[str, Any]:
         "paper": PAPER,
     }
     return _plain(document)
+
+
+def _paper_block(comparison: PaperComparison, deep: DeepAgainstPaper) -> dict[str, Any]:
+    return {"law": "Eq. (10) with the paper's parameters: mu = 0.37 + (mu_P(I) - 0.37)(1 - exp(-H/(7.8 d))), "
+                   "mu_P(I) = 0.67 - 0.22 (I - 1.5)^2, at each window's H and its condition's I",
+            "runs": [{"run_id": r.run_id, "condition": r.condition, "inertial_number": r.inertial_number,
+                      "height_d": list(r.height_d), "height_mean_d": r.height_mean_d, "mu": r.mu,
+                      "mu_paper": r.mu_paper, "gap": r.gap,
+                      "gap_stderr": r.gap_stderr, "ratio": r.ratio} for r in comparison.runs],
+            "chi2": comparison.chi2, "dof": comparison.dof, "p_value": comparison.p_value,
+            "mu_inf": {"chi2": deep.chi2, "dof": deep.dof, "p_value": deep.p_value,
+                       "note": "mu_inf - mu_P(I) over the conditions, with the law's covariance"}}
 
 
 def write_law(layout: CampaignLayout, result: CampaignLaw) -> dict[str, Any]:
@@ -243,8 +283,14 @@ def law_rows(document: dict[str, Any]) -> list[dict[str, str]]:
                      "value": shown(entry), "note": entry.get("reason", ""),
                      "paper": f"{paper_inf[entry['condition']]:.3g} (mu_P(I))"})
     trend = document["trend"]
+    paper_trend = trend.get("paper")
     rows.append({"parameter": "d mu / d(H/d)", "value": shown(trend["d_mu_d_height_d"], 2),
-                 "note": trend["verdict"], "paper": "> 0 (mu rises to mu_inf)"})
+                 "note": trend["verdict"], "paper": "> 0 (mu rises to mu_inf)" + (
+                     f"; {paper_trend:.2g} at these windows" if paper_trend is not None else "")})
+    direction = document.get("direction", {})
+    if direction:
+        rows.append({"parameter": "direction of Eq. (9)", "value": direction["value"],
+                     "note": direction["meaning"], "paper": "paper (mu_0 below mu_inf)"})
     for name in ("peak", "curvature", "peak_inertial_number"):
         entry = document["mu_p"][name]
         paper_key = {"peak": "mu_p_peak", "curvature": "mu_p_curvature",
