@@ -46,7 +46,7 @@ from physics.errors import DomainError
 
 __all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "MIN_BLOCKS", "NOISE_MODELS", "OVERDIFFERENCED", "WINDOWS",
            "LineFit", "SlopeChange",
-           "block_length_for", "fit_line", "slope_change", "window_slopes"]
+           "block_length_for", "fit_line", "slope_change", "window_median_stderr", "window_slopes"]
 
 FloatArray = NDArray[np.float64]
 
@@ -186,6 +186,21 @@ def window_slopes(t_s: ArrayLike, y: ArrayLike, n_windows: int) -> tuple[FloatAr
         slopes.append(slope)
         centres.append(float(t[part].mean()) if part.size else math.nan)
     return np.array(slopes, dtype=float), np.array(centres, dtype=float)
+
+
+def window_median_stderr(values: ArrayLike, n_windows: int = WINDOWS) -> float:
+    """The error of the median of a per-frame measure over correlated frames: the scatter of the medians of
+    ``n_windows`` consecutive, non-overlapping windows over ``sqrt(n_windows)`` (batch means, as
+    ``slope_stderr_windows``). NaN values are left out; NaN when a window has fewer than
+    :data:`MIN_WINDOW_POINTS` finite values.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    parts = np.array_split(v, n_windows)
+    if n_windows < 2 or any(part.size < MIN_WINDOW_POINTS for part in parts):
+        return math.nan
+    medians = np.array([np.median(part) for part in parts])
+    return float(medians.std(ddof=1) / math.sqrt(n_windows))
 
 
 NOISE_MODELS = ("auto", "integrated", "stationary")

@@ -44,6 +44,7 @@ from campaign.record import RunParameters, RunRecord
 from campaign.running.state import DAMAGED, DONE
 from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
+from physics.linefit import window_median_stderr
 from physics.theory import gamma, inertial_number
 from postprocess.basal import BASAL_COLUMNS, basal_row
 from postprocess.figures.inner import draw_inner_state
@@ -62,7 +63,8 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "mu_drift", "mu_drift_stderr", "mu_sys_section", "mu_sys_width", "mu_sys_start", "w3_slope_change",
                "w3_slope_change_sigmas", "stderr_source", "packing_fraction", "packing_fraction_start",
                "packing_source", "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s",
-               "profile_deviation", "residual_centre", "residual_edge", "section_drift", "volume_drift",
+               "profile_deviation", "residual_centre", "residual_edge", "residual_centre_stderr",
+               "residual_edge_stderr", "section_drift", "volume_drift",
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
                "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
 RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
@@ -184,6 +186,8 @@ def run_row(run_id: str, si: RunParameters, table: FrameTable, result: Spreading
         "packing_source": table.packing_source(frames["in_fit"]) if len(frames) else "",
         "residual_centre": finite_median(fitted["residual_centre"]) if len(fitted) else math.nan,
         "residual_edge": finite_median(fitted["residual_edge"]) if len(fitted) else math.nan,
+        "residual_centre_stderr": window_median_stderr(fitted["residual_centre"]) if len(fitted) else math.nan,
+        "residual_edge_stderr": window_median_stderr(fitted["residual_edge"]) if len(fitted) else math.nan,
         "volume_drift": result.volume_drift, "packing_drift": result.packing_drift,
         "section_fit_ratio": finite_median(fitted["section_fit_m2"] / fitted["section_m2"]) if len(fitted) else math.nan,
         "height_start_m": float(fitted["height_m"].iloc[0]) if len(fitted) else math.nan,

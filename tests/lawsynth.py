@@ -3,16 +3,21 @@
 A run's width follows dW^3/dt = slope(mu(H)) of Eq. (8), H = 3S/(2W) of the parabola, with mu(H) of
 Eq. (9) plus the run's own offset (the seed's); the observed W wobbles with AR(1) noise between frames
 (the DEM's width residuals have lag-1 autocorrelation 0.86-0.92 at 4 frames per period), H carries
-independent noise. Nothing here is fitted: the numbers are the truth the fit must find.
+independent noise. Nothing here is fitted: the numbers are the truth the fit must find. Seed replicates of one
+point (same amplitude and start height) share a ``point``. :func:`law_and_findings` takes runs through the
+campaign's law (friction_law.json) and the report's comparison with the paper.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from physics.frictionlaws import height_friction
-from physics.theory import inertial_number, slope_from_mu
+from physics.theory import gamma, inertial_number, slope_from_mu
+from postprocess.comparison import Finding, compare
+from postprocess.law.campaign_law import Condition, law_document, law_of_runs
 from postprocess.law.height import RunWindows, independent_windows
 
 D = 300e-6
@@ -73,3 +78,25 @@ def campaign(truth: Truth, rng: np.random.Generator, amplitudes_mm=(0.25, 0.39, 
                 windows = independent_windows(t, w, h, section, a, frequency_hz)
                 runs.append(RunWindows(f"a{a_mm}_H{start}_r{rep}", f"a{a_mm}", D, windows, f"a{a_mm}_H{start}"))
     return runs
+
+
+def conditions_of(runs: list[RunWindows], frequency_hz: float = 28.0) -> dict[str, Condition]:
+    """The driving conditions of synthetic runs (condition ``a<mm>``, one frequency, d = :data:`D`)."""
+    out: dict[str, Condition] = {}
+    for run in runs:
+        a = float(run.condition[1:]) * 1e-3
+        members = tuple(r.run_id for r in runs if r.condition == run.condition)
+        out.setdefault(run.condition, Condition(run.condition, a, frequency_hz, D, float(gamma(a, frequency_hz)),
+                                                float(inertial_number(a, frequency_hz, D)), members))
+    return out
+
+
+def law_and_findings(runs: list[RunWindows], frequency_hz: float = 28.0) -> tuple[dict, dict[str, Finding]]:
+    """friction_law.json of synthetic runs and the report's findings on it, by topic (the runs.csv rows hold only
+    what the law's findings need: the profile, level and floor findings then cannot tell)."""
+    result = law_of_runs(runs, conditions_of(runs, frequency_hz), {}, {r.run_id: r.windows.frames_per_window
+                                                                         for r in runs})
+    document = law_document(result)
+    table = pd.DataFrame({"run_id": [r.run_id for r in runs], "flag": "ok",
+                          "mu_eff": [float(np.mean(r.windows.mu)) for r in runs]})
+    return document, {f.topic.split(" (")[0]: f for f in compare(table, document, None)}

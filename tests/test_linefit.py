@@ -134,3 +134,15 @@ def test_the_slope_change_is_exact_without_noise() -> None:
     expected_last = 1.0 + 0.3 * ((T[-third:].mean() - T[0]) / span - 0.5)
     assert change.slope_first == pytest.approx(expected_first, rel=1e-6)
     assert change.slope_last == pytest.approx(expected_last, rel=1e-6)
+
+
+def test_the_error_of_a_median_over_frames_is_the_scatter_of_its_windows_medians():
+    """window_median_stderr: for independent frames it is about the median's own error, sqrt(pi/2) sd/sqrt(n)
+    (checked over 400 series of 40 frames, within 15%); with too few frames per window it is NaN."""
+    from physics.linefit import window_median_stderr
+    rng = np.random.default_rng(7)
+    series = rng.standard_normal((400, 40))
+    errors = np.array([window_median_stderr(s) for s in series])
+    medians = np.median(series, axis=1)
+    assert np.sqrt(np.mean(errors**2)) == pytest.approx(np.std(medians), rel=0.15)
+    assert math.isnan(window_median_stderr(np.arange(8.0))) and window_median_stderr(np.ones(20)) == 0.0
