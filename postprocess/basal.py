@@ -25,7 +25,11 @@ and the layer's mass ``M``. Per run, over the fitted window of the spreading law
   wall fix, so ``F_x`` holds the end walls too (zero unless the layer reaches them).
 
 ``basal_flag`` says plainly whether the basal friction and mu_eff agree: ``disagrees`` when they differ by more
-than three times the larger of mu_eff's error and the seed scatter of mu_eff (:data:`MU_SEED_SCATTER`). Other
+than three times the larger of mu_eff's error and the seed scatter of mu_eff (:data:`MU_SEED_SCATTER`): the mu of
+the spreading is then not the floor's, the closure from the floor's friction to the spreading fails. Whether the
+layer moves as the paper's slider is the other question: at the floor's own friction mu_b, the reason gives the
+slider's sliding fraction at ``Gamma/mu_b`` beside the layer's (and the report compares them,
+:mod:`postprocess.comparison`). Other
 flags: ``no_series`` (a run planned before the force was recorded), ``read_error``, ``too_short``,
 ``unbalanced`` (the series does not close the momentum balance: something else pushes the layer) and
 ``no_mu_eff``.
@@ -235,14 +239,16 @@ def compare_with_mu_eff(result: BasalResult, mu_eff: float, mu_eff_stderr: float
     out["slider_sliding_fraction"] = slider
     spread = max(mu_eff_stderr if math.isfinite(mu_eff_stderr) else 0.0, MU_SEED_SCATTER)
     both = math.hypot(spread, result.friction_stderr if math.isfinite(result.friction_stderr) else 0.0)
-    slider_text = (f"the slider at Gamma/mu_eff = {gamma_ / mu_eff:.2f} slides {slider:.0%} of the period, the "
-                   f"layer {result.sliding_fraction:.0%}")
+    at_mu_b = sliding_fraction(gamma_, result.friction, SLIDING_THRESHOLD) if result.friction > 0 else math.nan
+    slider_text = (f"the layer slides {result.sliding_fraction:.0%} of the period, the slider at Gamma/mu_b = "
+                   f"{gamma_ / result.friction:.2f} {at_mu_b:.0%}, at Gamma/mu_eff = {gamma_ / mu_eff:.2f} {slider:.0%}")
     if abs(result.friction - mu_eff) > 3.0 * both:
         return out | {"basal_flag": "disagrees",
                       "basal_reason": f"the floor's friction {result.friction:.3f} +/- {result.friction_stderr:.3f} "
                                       f"is {result.friction / mu_eff:.2f} x mu_eff = {mu_eff:.3f} +/- {spread:.3f} "
                                       f"(more than 3 x their error): mu_eff from the spreading is not the basal "
-                                      f"friction here, the paper's slider analogy fails; {slider_text}"}
+                                      f"friction here, the closure from the floor's friction to the spreading fails; "
+                                      f"{slider_text}"}
     return out | {"basal_flag": "ok",
                   "basal_reason": f"the floor's friction {result.friction:.3f} +/- {result.friction_stderr:.3f} "
                                   f"agrees with mu_eff = {mu_eff:.3f} +/- {spread:.3f}; {slider_text}"}

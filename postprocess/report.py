@@ -285,8 +285,9 @@ def _law_section(document: dict[str, Any]) -> str:
     noise = document.get("noise", {})
     noise_text = (f"Frames' width noise: lag-1 correlation {noise.get('frame_correlation', math.nan):.3g}"
                   f"{' (at its bound)' if noise.get('frame_correlation_at_bound') else ''}; overall scale "
-                  f"{noise.get('scale', math.nan):.3g}; run-to-run offset {noise.get('run_scatter', math.nan):.2g}"
-                  f"{'' if noise.get('run_scatter_estimated') else ' (not measured: no driving condition has two runs)'}"
+                  f"{noise.get('scale', math.nan):.3g} (within runs {noise.get('within_scale', math.nan):.3g}); "
+                  f"run-to-run offset {noise.get('run_scatter', math.nan):.2g}, "
+                  f"{noise.get('run_scatter_basis', 'source not recorded')}"
                   f"; {noise.get('n_windows', 0)} independent windows of {noise.get('n_runs', 0)} runs.")
     excluded = "".join(f"<li>{_e(k)}: {_e(v)}</li>" for k, v in document.get("excluded_runs", {}).items())
     return (f"<p>{_e(document['law'])}. Accepted level: <b>{_e(document['level'])}</b> — "

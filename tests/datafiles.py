@@ -78,3 +78,8 @@ TUTORIAL_COLUMNS = ("id", "type", "x", "y", "z", "ix", "iy", "iz", "vx", "vy", "
 TUTORIALS = Path("/usr/share/doc/liggghts/examples/LIGGGHTS/Tutorials_public")
 #: The deck of the real-binary test that dumps the same frames as text, legacy VTK and .vtu.
 THREE_WAYS_DECK = DATA / "decks" / "in.three_ways"
+
+#: What `postprocess` wrote for the demo campaign (`make demo`: the demo preset, a = 0.3, 0.5 mm x S = 16, 32 mm^2, one
+#: seed): results/runs.csv, points.csv and each run's spreading.csv (data/README.md). The contact friction it ran with.
+DEMO_RESULTS = DATA / "demo" / "results"
+DEMO_CONTACT_FRICTION = 0.6

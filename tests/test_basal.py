@@ -130,7 +130,10 @@ def test_basal_row_says_plainly_when_the_floor_friction_is_not_mu_eff(tmp_path):
     row = basal_row(paths, si, derived, {"mu_eff": 0.69, "mu_eff_stderr": 0.01, "transient_end_s": 1 / F})
     assert set(row) == set(BASAL_COLUMNS)
     assert row["basal_flag"] == "disagrees" and row["basal_friction"] == pytest.approx(0.35, rel=0.01)
-    assert "0.51 x mu_eff" in row["basal_reason"] and "slider analogy fails" in row["basal_reason"]
+    assert "0.51 x mu_eff" in row["basal_reason"]
+    assert "the closure from the floor's friction to the spreading fails" in row["basal_reason"]
+    at_mu_b = sliding_fraction(A * OMEGA ** 2 / G, row["basal_friction"], SLIDING_THRESHOLD)
+    assert f"the slider at Gamma/mu_b = {A * OMEGA ** 2 / G / row['basal_friction']:.2f} {at_mu_b:.0%}" in row["basal_reason"]
     assert row["slider_sliding_fraction"] == sliding_fraction(A * OMEGA ** 2 / G, 0.69, SLIDING_THRESHOLD)
     agree = basal_row(paths, si, derived, {"mu_eff": 0.37, "mu_eff_stderr": 0.01, "transient_end_s": 1 / F})
     assert agree["basal_flag"] == "ok" and "agrees with mu_eff = 0.370 +/- 0.030" in agree["basal_reason"]

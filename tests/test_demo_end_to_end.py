@@ -6,7 +6,8 @@ tests below only read it. Measured when the demo preset was a = 0.39 mm, S = 24 
 (analysis version 4; 24 seed replicates of that point scatter by 0.018 around 0.680); rolling friction 0.2 lifts
 it above tray_friction = 0.6 (with 0.05 it was 0.566).
 The floor's own friction on the layer is about half of mu_eff (demo at the defaults of issue 14, E = 2e6 Pa,
-0.35 t_R: 0.35-0.39 against mu_eff 0.65-0.81), and runs.csv says so.
+0.35 t_R: 0.35-0.39 against mu_eff 0.65-0.81), and runs.csv says so; the layer slides as the paper's slider at that
+floor friction. The report's verdicts are those docs/results.md gives for the stored demo (tests/test_demo_report.py).
 """
 from __future__ import annotations
 
@@ -86,10 +87,10 @@ def test_the_floor_friction_of_every_demo_run_is_not_its_mu_eff_and_runs_csv_say
                                    "sliding_fraction", "slider_sliding_fraction", "basal_fz_over_weight",
                                    "basal_balance_rms", "basal_flag")})
         mu, basal = float(row["mu_eff"]), float(row["basal_friction"])
-        # the layer slides nearly all the period on a floor whose friction is about half of mu_eff: the paper's
-        # slider analogy does not hold in this DEM
+        # the layer slides nearly all the period on a floor whose friction is about half of mu_eff: mu_eff is not the
+        # floor's friction, the closure from the floor's friction to the spreading fails
         assert 0.3 < basal < 0.45 and basal < 0.7 * mu, row["basal_reason"]
-        assert row["basal_flag"] == "disagrees" and "slider analogy fails" in row["basal_reason"]
+        assert row["basal_flag"] == "disagrees" and "closure from the floor's friction" in row["basal_reason"]
         assert float(row["basal_fz_over_weight"]) == pytest.approx(1.0, abs=0.005)
         assert float(row["basal_balance_rms"]) < 0.05 and float(row["sliding_fraction"]) > 0.9
 
@@ -127,7 +128,8 @@ def test_the_demo_friction_law_says_what_it_pins(demo):
     layout, _ = demo
     law = json.loads(layout.friction_law.read_text())
     assert len(law["mu_inf"]) == 2 and all(len(e["runs"]) == 2 for e in law["mu_inf"])
-    assert law["noise"]["run_scatter_estimated"] is True  # two sections per condition
+    # one seed a point: the run-to-run offset is the seeds' documented scatter, not fitted to the sections
+    assert law["noise"]["run_scatter_estimated"] is False and law["noise"]["run_scatter_source"] == "seed_scatter_given"
     assert law["noise"]["frame_correlation"] > 0.8, "docs/results.md: the DEM's widths wobble slowly"
     for name in ("mu_0", "n_grains"):
         entry = law[name]
@@ -135,6 +137,19 @@ def test_the_demo_friction_law_says_what_it_pins(demo):
     for entry in law["mu_inf"]:
         assert entry["status"] != "fitted" or 0.3 < entry["value"] < 1.2
     assert law["trend"]["d_mu_d_height_d"]["status"] == "fitted" and law["trend"]["verdict"]
+
+
+def test_a_fresh_demo_reports_the_verdicts_docs_give_for_the_stored_one(demo):
+    """docs/results.md, 'What `make demo` reports now' (checked on the stored demo by tests/test_demo_report.py): the
+    same verdicts from a demo made again; no 'agrees' the runs cannot support."""
+    from test_demo_report import demo_findings, documented_verdicts
+    layout, _ = demo
+    _, findings = demo_findings(layout)
+    assert {topic: findings[topic].verdict for topic, _, _ in documented_verdicts()} == {
+        topic: verdict for topic, verdict, _ in documented_verdicts()}
+    report = layout.report.read_text()
+    for finding in findings.values():
+        assert finding.verdict in report
 
 
 def test_the_demo_report_opens_in_chromium_with_every_figure_loaded(demo, tmp_path):

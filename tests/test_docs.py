@@ -60,6 +60,20 @@ def test_results_md_lists_every_points_csv_column():
     assert all(any(fnmatch.fnmatchcase(c, pattern) for c in columns) for pattern in listed), listed
 
 
+def test_results_md_lists_every_field_of_friction_law_json():
+    """The top-level keys of friction_law.json (its golden copy) and the keys of its blocks that hold the comparison
+    with the paper and the run-to-run offset, each ticked in docs/results.md's friction_law.json section."""
+    import json
+    document = json.loads((ROOT / "tests" / "golden" / "results" / "friction_law.json").read_text())
+    text = section("results.md", "## friction_law.json")
+    listed = set(TICKED.findall(text))
+    wanted = set(document)
+    for block in ("noise", "trend", "run_trend", "paper_law", "direction"):
+        wanted |= set(document[block])
+    wanted |= set(document["paper_law"]["runs"][0]) | set(document["paper_law"]["mu_inf"]) - {"note"}
+    assert wanted <= listed, f"docs/results.md's friction_law.json section does not name {sorted(wanted - listed)}"
+
+
 def test_results_md_lists_every_flag_in_order_of_precedence():
     from postprocess.spreading import FLAGS
     flags = [TICKED.findall(cell)[0] for cell in first_cells(section("results.md", "## Flags"))]

@@ -135,7 +135,8 @@ def test_the_error_bars_are_honest_over_many_campaigns():
     z, naive = np.array(z), np.array(naive)
     assert 0.75 < np.std(z) < 1.3, np.std(z)
     assert np.mean(np.abs(z) < 2) > 0.88
-    assert abs(np.mean(z)) < 0.45  # measured -0.33: N comes out ~0.3 sigma low (rho is estimated ~0.05 low)
+    # measured: mean -0.31, sd 0.97, 95% within 2 sigma; N comes out ~0.3 sigma low (rho is estimated ~0.05 low)
+    assert abs(np.mean(z)) < 0.45
     assert np.std(naive) > 1.8, "treating overlapping windows as independent understates the errors"
 
 
