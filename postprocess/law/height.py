@@ -30,6 +30,7 @@ The parabola ``mu_P(I)``, ``zeta`` and Eq. (10) built on this are in :mod:`postp
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -311,7 +312,8 @@ DIRECTIONS = {
 
 
 def _contrast(level: str, fit: gls.GlsFit | None, law_conditions: list[str], mu_inf: dict[str, Estimate],
-              mu_0: Estimate, covariance_of) -> tuple[dict[str, Estimate], str]:
+              mu_0: Estimate, covariance_of: Callable[[list[str]], FloatArray]
+              ) -> tuple[dict[str, Estimate], str]:
     """``mu_inf - mu_0`` per condition with its error, and the direction of the law (:data:`DIRECTIONS`)."""
     if fit is None or level not in ("free", "paper_n"):
         return {}, "unresolved"
