@@ -386,8 +386,17 @@ def _deep_layers(law: dict[str, Any]) -> list[Finding]:
     return out
 
 
+def _said(finding: Finding) -> Finding:
+    """A 'cannot tell' says so first, then why."""
+    if finding.verdict != CANNOT_TELL or finding.why.startswith("cannot tell"):
+        return finding
+    return Finding(finding.topic, finding.paper, finding.dem, CANNOT_TELL,
+                   "cannot tell: " + (finding.why or "these runs do not decide"))
+
+
 def compare(table: pd.DataFrame, law: dict[str, Any], contact_friction: float | None) -> list[Finding]:
     """Every finding, in the order of the paper."""
     ok = table[table["flag"].isin(USABLE_FLAGS)] if "flag" in table else table  # the runs with a mu_eff
-    return [_profiles(ok), _friction_level(ok, contact_friction), *_basal(ok), _paper_law(law), _thin_layers(law),
-            *_height_law(law), *_deep_layers(law)]
+    findings = [_profiles(ok), _friction_level(ok, contact_friction), *_basal(ok), _paper_law(law),
+                _thin_layers(law), *_height_law(law), *_deep_layers(law)]
+    return [_said(f) for f in findings]

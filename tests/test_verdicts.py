@@ -37,6 +37,9 @@ def demo_sized(truth: Truth, seed: int, starts_d=(4.0, 6.0)):
 
 
 def law_verdicts(findings) -> dict[str, str]:
+    """The verdicts of the law's findings; every 'cannot tell' among all the findings says so first."""
+    for finding in findings.values():
+        assert finding.verdict != CANNOT_TELL or finding.why.startswith("cannot tell"), finding
     return {topic: findings[topic].verdict for topic in LAW_TOPICS if topic in findings}
 
 
