@@ -291,13 +291,14 @@ def _values(fit: gls.GlsFit) -> dict[str, tuple[float, float]]:
 
 
 def _trend_verdict(trend: Estimate) -> str:
+    """The windows' trend in words, resolved beyond :data:`DIRECTION_SIGMAS` standard errors."""
     if not trend.known:
         return trend.reason
-    if trend.value > 2 * trend.stderr:
+    if trend.value > DIRECTION_SIGMAS * trend.stderr:
         return "mu rises with H: thin layers have less friction, as the paper found"
-    if trend.value < -2 * trend.stderr:
+    if trend.value < -DIRECTION_SIGMAS * trend.stderr:
         return "mu falls as H grows: thin layers have more friction, the opposite of the paper"
-    return "no height dependence resolved: the trend is within 2 standard errors of 0"
+    return f"no height dependence resolved: the trend is within {DIRECTION_SIGMAS:g} standard errors of 0"
 
 
 #: The direction of a fitted Eq. (9): mu_inf - mu_0 beyond this many standard errors (resolved, as the
