@@ -75,6 +75,27 @@ def _range(values: pd.Series | np.ndarray, digits: int = 3) -> str:
     return f"{low:.{digits}g}" if math.isclose(low, high) else f"{low:.{digits}g}–{high:.{digits}g}"
 
 
+#: Numbers of friction_law.json that JSON holds as null when they are NaN.
+NUMBER_KEYS = ("value", "stderr", "chi2", "p_value")
+
+
+def _with_nan(document: Any) -> Any:
+    """friction_law.json with its null numbers (:data:`NUMBER_KEYS`, NaN written as null) back to NaN, so that every
+    comparison below is False and every format prints 'nan' instead of failing."""
+    if isinstance(document, dict):
+        return {k: (math.nan if v is None and k in NUMBER_KEYS else _with_nan(v)) for k, v in document.items()}
+    if isinstance(document, list):
+        return [_with_nan(v) for v in document]
+    return document
+
+
+def _sigmas(difference: float, stderr: float) -> float:
+    """``difference / stderr``, infinite for a nonzero difference with no error, NaN for 0/0."""
+    if stderr > 0:
+        return difference / stderr
+    return math.nan if difference == 0 or not math.isfinite(difference) else math.copysign(math.inf, difference)
+
+
 def _z_verdict(z: float) -> str:
     """Equality within errors: |z| <= SIGMAS agrees, > APART_SIGMAS disagrees, else cannot tell."""
     if not math.isfinite(z):
@@ -284,7 +305,7 @@ def _thin_layers(law: dict[str, Any]) -> Finding:
                        f"{APART_SIGMAS:g} standard errors above what they show; " + basis)
     shown = f", the paper's law would give {expected:.2g} here" if expected is not None else ""
     return Finding("thin layers", paper, dem, CANNOT_TELL,
-                   f"cannot tell: the trend across runs is {slope / err:+.1f} standard errors from 0{shown}: these "
+                   f"cannot tell: the trend across runs is {_sigmas(slope, err):+.1f} standard errors from 0{shown}: these "
                    f"heights and the seeds' scatter do not resolve it; " + basis)
 
 
@@ -304,7 +325,7 @@ def _height_law(law: dict[str, Any]) -> list[Finding]:
         paper = f"{what} = {paper_value:g} for all runs, μ₀ below μ∞"
         if entry["status"] == "fitted":
             dem = f"{entry['value']:.3g} ± {entry['stderr']:.2g}" + (f" ({contrast})" if contrast else "")
-            z = (entry["value"] - paper_value) / entry["stderr"] if entry["stderr"] else math.inf
+            z = _sigmas(entry["value"] - paper_value, entry["stderr"])
             close = _z_verdict(z)
             if direction == "inverted":
                 verdict = DISAGREES if name == "mu_0" else CANNOT_TELL
@@ -334,11 +355,11 @@ def _height_law(law: dict[str, Any]) -> list[Finding]:
 def _no_deep_layer_value(law: dict[str, Any]) -> str:
     """Why the law's mu_inf is not the paper's deep-layer friction ('' when it is)."""
     direction, contrast = _direction(law)
-    span = law.get("height_span_d") or [math.nan, math.nan]
+    span = [v for v in (law.get("height_span_d") or []) if v is not None]
+    heights = f" over H = {span[0]:.2g}–{span[1]:.2g} d" if len(span) == 2 else ""
     if law["level"] not in ("free", "paper_n"):
-        return (f"cannot tell: no height law pinned, so μ is one level per condition, the mean over H = "
-                f"{span[0]:.2g}–{span[1]:.2g} d, not a deep-layer μ∞; the runs' μ at their own H is set beside "
-                f"Eq. (10) in 'μ at the runs' own H and I'")
+        return (f"cannot tell: no height law pinned, so μ is one level per condition, the mean{heights}, not a "
+                f"deep-layer μ∞; the runs' μ at their own H is set beside Eq. (10) in 'μ at the runs' own H and I'")
     if direction == "inverted":
         return (f"cannot tell: the law is fitted the other way round (μ₀ above μ∞: {contrast}), so its μ∞ is no "
                 f"deep-layer limit of the paper's law; see 'thin layers'")
@@ -356,12 +377,12 @@ def _deep_layers(law: dict[str, Any]) -> list[Finding]:
     blocked = _no_deep_layer_value(law)
     if rows:
         dem = "; ".join(f"{e['condition']}: {e['value']:.3g} ± {e['stderr']:.2g} (paper {p:.3g}, "
-                        f"{(e['value'] - p) / e['stderr']:+.1f} σ)" for e, p in rows)
+                        f"{_sigmas(e['value'] - p, e['stderr']):+.1f} σ)" for e, p in rows)
         joint = ((law.get("paper_law") or {}).get("mu_inf")) or {}
         p_value = joint.get("p_value")
         if blocked:
             verdict, why = CANNOT_TELL, blocked
-        elif p_value is None:
+        elif p_value is None or not math.isfinite(p_value):
             verdict, why = CANNOT_TELL, "cannot tell: no joint test of the conditions' μ∞"
         else:
             verdict = _p_verdict(p_value)
@@ -373,7 +394,7 @@ def _deep_layers(law: dict[str, Any]) -> list[Finding]:
     mu_p = law["mu_p"]
     if mu_p["level"] != "none":
         peak = mu_p["peak"]
-        off = (peak["value"] - PAPER["mu_p_peak"]) / peak["stderr"] if peak["stderr"] else math.inf
+        off = _sigmas(peak["value"] - PAPER["mu_p_peak"], peak["stderr"])
         shape = "" if mu_p["level"] == "free" else " (curvature and peak position held at the paper's)"
         if blocked:
             verdict, why = CANNOT_TELL, blocked
@@ -397,6 +418,7 @@ def _said(finding: Finding) -> Finding:
 def compare(table: pd.DataFrame, law: dict[str, Any], contact_friction: float | None) -> list[Finding]:
     """Every finding, in the order of the paper."""
     ok = table[table["flag"].isin(USABLE_FLAGS)] if "flag" in table else table  # the runs with a mu_eff
+    law = _with_nan(law)
     findings = [_profiles(ok), _friction_level(ok, contact_friction), *_basal(ok), _paper_law(law),
                 _thin_layers(law), *_height_law(law), *_deep_layers(law)]
     return [_said(f) for f in findings]

@@ -77,3 +77,28 @@ def test_mu_within_errors_of_30_percent_of_the_contact_friction_cannot_tell():
     assert _friction_level(table, 0.6).verdict == DISAGREES
     table["mu_eff"] = [0.65, 0.7]
     assert _friction_level(table, 0.6).verdict == AGREES
+
+
+def test_a_campaign_without_a_law_or_numbers_ends_every_finding_in_words(tmp_path):
+    """friction_law.json of runs without an independent window (level none, its NaN written as null), and one whose
+    errors are null: every finding is made, none raises (the fuzz test of the reliability suite found a null
+    height span that the text formatted)."""
+    import json
+
+    import numpy as np
+
+    from lawsynth import D, conditions_of
+    from postprocess.comparison import compare
+    from postprocess.law.campaign_law import law_document, law_of_runs
+    from postprocess.law.height import RunWindows, independent_windows
+
+    empty = independent_windows(np.arange(4.0), np.ones(4), np.ones(4), 1e-5, 3e-4, 28.0)
+    runs = [RunWindows("r", "a0.3", D, empty)]
+    document = json.loads(json.dumps(law_document(law_of_runs(runs, conditions_of(runs), {}, {}))))
+    assert document["level"] == "none" and document["height_span_d"] == [None, None]
+    table = pd.DataFrame({"run_id": ["r"], "flag": ["too_few_frames"], "mu_eff": [math.nan]})
+    findings = compare(table, document, 0.6)
+    assert findings and all(f.verdict == CANNOT_TELL and f.why.startswith("cannot tell") for f in findings)
+    document.update(level="paper_n", mu_0={"status": "fitted", "value": 0.4, "stderr": None},
+                    direction={"value": "paper", "meaning": "", "mu_inf_minus_mu_0": {}})
+    assert compare(table, document, 0.6)
