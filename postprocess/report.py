@@ -282,7 +282,7 @@ def _law_section(document: dict[str, Any]) -> str:
     rows = [[_e(r["parameter"]), _e(r["value"]), _e(r["paper"]), _e(_short(r["note"]))] for r in law_rows(document)]
     attempts = "".join(f"<li><b>{_e(a['level'])}</b>: {'accepted' if a['accepted'] else 'rejected'} — "
                        f"{_e(a['reason'])}</li>" for a in document["attempts"])
-    noise = document.get("noise", {})
+    noise = {k: (math.nan if v is None else v) for k, v in document.get("noise", {}).items()}
     noise_text = (f"Frames' width noise: lag-1 correlation {noise.get('frame_correlation', math.nan):.3g}"
                   f"{' (at its bound)' if noise.get('frame_correlation_at_bound') else ''}; overall scale "
                   f"{noise.get('scale', math.nan):.3g} (within runs {noise.get('within_scale', math.nan):.3g}); "

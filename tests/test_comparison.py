@@ -102,3 +102,6 @@ def test_a_campaign_without_a_law_or_numbers_ends_every_finding_in_words(tmp_pat
     document.update(level="paper_n", mu_0={"status": "fitted", "value": 0.4, "stderr": None},
                     direction={"value": "paper", "meaning": "", "mu_inf_minus_mu_0": {}})
     assert compare(table, document, 0.6)
+    from postprocess.report import _law_section
+    document["noise"].update(within_scale=None, scale=None, run_scatter=None)
+    assert "run-to-run offset nan" in _law_section(document)
