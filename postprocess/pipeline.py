@@ -56,7 +56,7 @@ from postprocess.run_reads import RunReads
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 7
+ANALYSIS_VERSION = 8
 #: The columns of results/runs.csv, in order (docs/results.md says what each means).
 RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
                "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",

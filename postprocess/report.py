@@ -176,7 +176,7 @@ def provenance(layout: CampaignLayout, first: RunRecord | None) -> dict[str, str
 
 
 #: Bump when the report or what it holds changes, so that it is made again.
-REPORT_VERSION = 2
+REPORT_VERSION = 3
 
 
 def _fingerprint(layout: CampaignLayout, snapshots: bool) -> str:
