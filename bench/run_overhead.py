@@ -6,8 +6,8 @@ Plans one run of the preset's scene (demo: 891 grains, ~200k steps, ~30 s on one
 temporary folder, then alternates, ``--repeats`` times each:
 
 - the baseline: ``liggghts -in in.liggghts -log log.liggghts > screen.txt`` in the run folder;
-- ``campaign run DIR`` (a new Python process: imports, claim under the lock, stdbuf, screen tail,
-  state.json, throughput.json), after removing the state file so the run is planned again.
+- ``campaign run DIR --rerun RUN_ID`` (a new Python process: imports, claim under the lock, the outputs discarded,
+  stdbuf, screen tail, state.json, throughput.json), checked to have run the run again.
 
 Only ratios are printed as results (the machine is shared; absolute times vary run to run). Besides
 wall time, the ratio of CPU seconds (this process's children: LIGGGHTS, and the runner with its
@@ -27,6 +27,7 @@ from pathlib import Path
 from campaign import shell
 from campaign.layout import CampaignLayout
 from campaign.planning.plan import plan_campaign
+from campaign.running.recovery import read_state
 
 GRIDS = {"demo": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [24]\n",
          "smoke": "amplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [10]\n"}
@@ -58,12 +59,18 @@ def time_direct(layout: CampaignLayout, run_id: str) -> float:
 
 
 def time_campaign_run(layout: CampaignLayout, run_id: str) -> float:
-    layout.run(run_id).state.unlink(missing_ok=True)
+    """``campaign run DIR --rerun RUN_ID``: the run's outputs discarded and the run made again. (Removing the state
+    file is not enough: a run folder with a finished screen output and dumps is rebuilt as done, and nothing runs;
+    this benchmark once timed that, 0.01 of a run.)"""
     t0 = time.perf_counter()
-    done = shell.run([sys.executable, "-m", "cli.campaign", "run", str(layout.root)])
+    done = shell.run([sys.executable, "-m", "cli.campaign", "run", str(layout.root), "--rerun", run_id])
     elapsed = time.perf_counter() - t0
     if done.returncode != 0:
         sys.exit(f"campaign run exited with {done.returncode}: {done.stdout}{done.stderr}")
+    state = read_state(layout.run(run_id))
+    if state.state != "done" or state.attempt < 1 or not state.steps:
+        sys.exit(f"campaign run did not run {run_id} again (state {state.state}, attempt {state.attempt}): "
+                 f"the ratio would time nothing")
     return elapsed
 
 

@@ -11,6 +11,8 @@ import math
 
 import pytest
 
+from campaign.planning.throughput import MEASURED_CURVE
+
 from cli.campaign import main
 from campaign.errors import SpecError
 from campaign.layout import CampaignLayout
@@ -53,8 +55,9 @@ def test_the_stage_enters_the_run_id_and_the_deck_and_its_cost():
     assert s.shake_start_step % s.dump_every_steps == 0, "the shaking starts on a frame"
     assert s.rest_steps * s.timestep_s >= 0.02
     assert s.n_steps == off.scene.n_steps + s.precompaction_steps + s.rest_steps
+    rate = MEASURED_CURVE.at(s.n_particles)  # no campaign runs yet: the measured curve at the scene's grains
     assert s.est_core_seconds - off.scene.est_core_seconds == pytest.approx(
-        s.n_particles * (s.n_steps - off.scene.n_steps) / 5.5e6, rel=1e-9), "the cost estimate includes the stage"
+        s.n_particles * (s.n_steps - off.scene.n_steps) / rate, rel=1e-9), "the cost estimate includes the stage"
     deck = on.deck
     block = deck[deck.index("# pre-compaction in the box"):deck.index("# remove the confining box")]
     assert "fix prepare all gravity v_prep_a vector 1.0 0.0 0.0" in block

@@ -262,10 +262,11 @@ def test_throughput_summary_and_missing_measurement(tmp_path):
     assert summarize([4.0, 6.0]) == {"median": 5.0, "mean": 5.0, "std": pytest.approx(2 ** 0.5),
                                      "rel_spread": pytest.approx(2 ** 0.5 / 5), "min": 4.0, "max": 6.0, "count": 2}
     layout = planned_folder(tmp_path, n_runs=3)
-    assert measured_throughput(layout) is None
+    assert measured_throughput(layout) == {}
     for i, value in enumerate([4e6, 6e6]):
         write_state(layout.run(f"r{i}"), RunState(run_id=f"r{i}", state=DONE, particle_steps_per_core_s=value))
-    assert measured_throughput(layout) == pytest.approx(5e6)  # from the state files, before throughput.json
+    (rate,) = measured_throughput(layout).values()  # one size; from the state files, before throughput.json
+    assert rate == pytest.approx(5e6)  # no CPU time recorded: their wall-clock figures
 
 
 # --- real LIGGGHTS runs ----------------------------------------------------------------------------------------
@@ -333,8 +334,9 @@ def test_two_jobs_run_in_parallel_and_broken_decks_fail_with_a_reason(finished_c
     assert no_temporary_files(layout)
     throughput = json.loads(layout.throughput.read_text())
     assert throughput["count"] == 2 and sorted(throughput["runs"]) == sorted([roles["good"], roles["good2"]])
-    assert measured_throughput(layout) == pytest.approx(
-        (good.particle_steps_per_core_s + good2.particle_steps_per_core_s) / 2)
+    per_cpu = [s.particle_steps_per_core_s * s.core_s / s.cpu_s for s in (good, good2)]  # particle-steps / CPU s
+    assert measured_throughput(layout) == {int(rows[roles["good"]]["n_particles"]): pytest.approx(sum(per_cpu) / 2)}
+    assert throughput["by_size"][0]["count"] == 2 and throughput["schema"] == 2
 
 
 @pytest.mark.liggghts

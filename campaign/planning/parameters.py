@@ -167,9 +167,10 @@ PARAMETERS: tuple[Parameter, ...] = (
        low=1, high=10000, stage="precompaction"),
     # --- cost model (changes no deck) ---
     _p("throughput_particle_steps_per_core_s", "throughput_particle_steps_per_core_s", 1.0,
-       "particle-steps/(core s)", float, 5.5e6,
-       "measured LIGGGHTS throughput for cost estimates (recalibrated from finished runs)", low=1e3,
-       high=1e10, in_run_id=False),
+       "particle-steps/(core s)", float, None,
+       "LIGGGHTS throughput the cost estimates assume, in particle-steps per CPU second; unset: the curve measured "
+       "against the grain count (docs/fidelity.md), scaled to this campaign's finished runs", low=1e3,
+       high=1e10, in_run_id=False, example=4.2e6, unset="unset: the measured curve"),
     _p("expected_mu", "expected_mu", 1.0, "", float, None,
        "basal friction mu_eff the planner's warnings and `campaign predict` assume (the threshold of spreading "
        "is Gamma = mu_eff, not tray_friction); unset: the median mu_eff of this campaign's measured runs, else "

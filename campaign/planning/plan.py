@@ -22,7 +22,7 @@ from typing import Any, TextIO
 
 from campaign import __version__
 from campaign.atomic import Replacement, write_if_changed, write_json
-from campaign.planning.throughput import measured_throughput
+from campaign.planning.throughput import ThroughputCurve, planning_curve
 from campaign.running.claims import claim_lock
 from campaign.planning.estimate import PlanTotals, check_limits, check_memory, frames_of, size_words
 from campaign.layout import BASAL, DUMP_PATTERN, INNER, INNER_DEPTH, TRAY_MESHES, CampaignLayout, deck_sha256
@@ -66,7 +66,8 @@ class PlanSummary:
     out_dir: Path
     runs: list[PlannedRun]
     totals: PlanTotals = field(default_factory=PlanTotals)
-    throughput: float = 0.0
+    #: the throughput the estimates assume (particle-steps per CPU second against the grain count)
+    throughput: ThroughputCurve | None = None
     new: list[str] = field(default_factory=list)
     updated: list[str] = field(default_factory=list)
     unchanged: list[str] = field(default_factory=list)
@@ -103,7 +104,7 @@ def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
 
 
-def _scenes(spec: Spec, throughput: float | None,
+def _scenes(spec: Spec, throughput: ThroughputCurve | float | None,
             measured: list[Any]) -> Iterator[tuple[str, dict[str, Any], RunParameters, Scene]]:
     """Each run's id, parameters, SI parameters and scene, in grid order (a run id once); the spreading
     warnings assume the friction :func:`campaign.planning.assumed_friction.expected_friction` gives (the spec's
@@ -119,7 +120,7 @@ def _scenes(spec: Spec, throughput: float | None,
         yield run_id, params, si, build_scene(params, throughput=throughput, friction=friction)
 
 
-def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None,
+def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: ThroughputCurve | float | None = None,
               layout: CampaignLayout | None = None, measured: list[Any] | None = None) -> Iterator[PlannedRun]:
     """Validate and render the runs one at a time (raises :class:`SpecError` at the first bad one).
 
@@ -148,13 +149,13 @@ def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float
         yield PlannedRun(run_id, params, si, scene, deck, meshes, record)
 
 
-def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float | None = None,
+def build_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: ThroughputCurve | float | None = None,
                layout: CampaignLayout | None = None) -> list[PlannedRun]:
     """Every run rendered, in memory (for tests and small grids; :func:`plan_campaign` streams)."""
     return list(iter_runs(spec, spec_sha=spec_sha, ligg_version=ligg_version, throughput=throughput, layout=layout))
 
 
-def survey(spec: Spec, summary: PlanSummary, throughput: float | None = None,
+def survey(spec: Spec, summary: PlanSummary, throughput: ThroughputCurve | float | None = None,
            layout: CampaignLayout | None = None, measured: list[Any] | None = None) -> list[str]:
     """The first pass: every run's scene (which validates it), added up into ``summary.totals``, its warnings
     kept in ``summary``; returns the run ids in grid order. Nothing is rendered or written."""
@@ -230,11 +231,10 @@ def plan_spec(spec: Spec | Mapping[str, Any], out_dir: Path, *, yes: bool = Fals
         raise SpecError(f"--out {out_dir} is a file, not a campaign folder; choose a folder (it is created if missing)")
     check_memory(spec.n_runs(), where)
     layout = CampaignLayout(out_dir)
-    throughput = measured_throughput(layout)
-    summary = PlanSummary(out_dir=Path(out_dir), runs=[])
+    throughput = planning_curve(layout, spec.fixed.get("throughput_particle_steps_per_core_s"))
+    summary = PlanSummary(out_dir=Path(out_dir), runs=[], throughput=throughput)
     measured = measured_runs(layout)  # read once for both passes
     run_ids = survey(spec, summary, throughput, layout, measured)
-    summary.throughput = throughput or float(spec.fixed.get("throughput_particle_steps_per_core_s") or 0.0)
     check_limits(summary.totals, layout.root, yes)
     try:
         old_ids = set(layout.run_ids()) if layout.manifest.is_file() else set()
@@ -301,9 +301,10 @@ def print_plan_summary(summary: PlanSummary, out: TextIO | None = None, err: Tex
     totals = summary.totals
     if totals.runs > min(max_rows, len(summary.runs)):
         print(f"... and {totals.runs - min(max_rows, len(summary.runs)):,} more runs (see manifest.csv)", file=out)
+    rate = (f" (at {summary.throughput.describe([r.scene.n_particles for r in summary.runs])})"
+            if summary.throughput is not None else "")
     print(f"{totals.runs:,} runs, {totals.particles:,} grains, {totals.steps:,} steps, ~{totals.core_hours:.2f} "
-          f"core-hours (at {summary.throughput:.3g} particle-steps per core-second unless measured; see "
-          f"throughput.json)", file=out)
+          f"core-hours{rate}", file=out)
     print(f"disk: ~{size_words(totals.bytes)} in {totals.files:,} files ({totals.dump_files:,} dump frames, "
           f"{size_words(totals.dump_bytes)})", file=out)
     print(f"new {len(summary.new)}, updated {len(summary.updated)}, unchanged {len(summary.unchanged)}"

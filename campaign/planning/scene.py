@@ -14,6 +14,7 @@ from campaign.errors import SpecError
 from campaign.planning.assumed_friction import ExpectedFriction, expected_friction
 from campaign.planning.parameters import BY_KEY, PARAMETERS
 from campaign.record import RunParameters
+from campaign.planning.throughput import ThroughputCurve, planning_curve
 from physics.continuum import required_shake_time_s
 from physics import theory
 
@@ -392,7 +393,7 @@ def _box(si: RunParameters, sizes: _Sizes, insert_h: float, notes: _Notes) -> di
     return {"domain_m": domain, "tray_meshes_m": _tray_meshes(tray, ly, insert_h), "neighbor_skin_m": skin}
 
 
-def build_scene(params: dict[str, Any], *, throughput: float | None = None,
+def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float | None = None,
                 friction: ExpectedFriction | None = None) -> Scene:
     """Derive the scene of a run from its resolved parameters (spec keys and units).
 
@@ -417,7 +418,9 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None,
     grains = _grains(si, sizes, layer_h, notes)
     box = _box(si, sizes, grains["insert_height_m"], notes)
     contacts = _contacts(si, notes)
-    rate = throughput if throughput else si.throughput_particle_steps_per_core_s
+    curve = throughput if isinstance(throughput, ThroughputCurve) else \
+        planning_curve(None, throughput or si.throughput_particle_steps_per_core_s)
+    rate = curve.at(grains["n_particles"])
     return Scene(**driving, **steps, **grains, **box, **contacts, grain_diameters_m=sizes.diameters_m,
                  mass_fractions=sizes.mass_fractions, layer_height_m=layer_h,
                  seeds=seeds_for(si.seed, len(sizes.diameters_m) + 2),
