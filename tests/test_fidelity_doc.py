@@ -18,13 +18,16 @@ import pytest
 from campaign.planning.parameters import BY_KEY, PRESETS
 from campaign.planning.spec import load_spec
 from postprocess.spreading import FLAGS
-from studies.cost import EXPERIMENT_DEPTH_M, point_cost, resolved_parameters
+from campaign.planning.throughput import MEASURED_CURVE
+from studies.cost import EXPERIMENT_DEPTH_M, FIG2_POINT, markdown_cost_block, point_cost, resolved_parameters
+from studies.throughput import markdown_curve_table
 from studies.knobs import KNOBS
 from studies.rungs import LADDER_COLUMNS, SIGNIFICANCE_SIGMAS, markdown_table
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 FIDELITY = DOCS / "fidelity.md"
 LADDERS = DOCS / "fidelity"
+TABLES = LADDERS / "tables"
 BLOCK = re.compile(r"(<!-- ladder:(?P<name>[\w-]+):start -->\n)(?P<body>.*?)(<!-- ladder:(?P=name):end -->)", re.S)
 DEFAULTS = re.compile(r"<!-- defaults:start -->\n(?P<body>.*?)<!-- defaults:end -->", re.S)
 COST = re.compile(r"<!-- cost:start -->(?P<body>.*?)<!-- cost:end -->", re.S)
@@ -132,21 +135,41 @@ def _throughput_of_the_demo_ladder() -> float:
 
 
 def test_the_cost_of_a_production_point_at_the_experiments_scale_is_the_pages():
+    """The page's cost block is what studies.cost prints from the measured curve, each cost at its own size."""
     body = COST.search(FIDELITY.read_text(encoding="utf-8"))["body"]
-    numbers = dict(re.findall(r"(\w+) = ([\d.e+]+)", body))
-    throughput = float(numbers["throughput"])
-    assert throughput == pytest.approx(_throughput_of_the_demo_ladder(), rel=0.005)
-    cost = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput, EXPERIMENT_DEPTH_M)
-    assert int(numbers["grains"]) == cost.n_particles and int(numbers["steps"]) == cost.n_steps
-    assert float(numbers["core_minutes"]) == pytest.approx(cost.core_minutes, rel=0.005)
-    assert f"({cost.core_minutes / 60:.1f} core-hours)" in body
-    before = point_cost(resolved_parameters((0.39, 28.0, 90.0), overrides=OLD_DEFAULTS), throughput,
-                        EXPERIMENT_DEPTH_M)
-    assert f"against {before.core_minutes:.0f} with the defaults before" in body
-    in_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput)
-    old_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0), overrides=OLD_DEFAULTS | {"slice_width_d": 4.0}),
-                           throughput)
-    assert f"{in_slice.core_minutes:.1f}\ncore-minutes a run (it was {old_slice.core_minutes:.1f}" in body
+    assert body.strip() == markdown_cost_block().strip()
+    full = point_cost(resolved_parameters(FIG2_POINT), MEASURED_CURVE, EXPERIMENT_DEPTH_M)
+    in_slice = point_cost(resolved_parameters(FIG2_POINT), MEASURED_CURVE)
+    assert full.throughput == MEASURED_CURVE.at(10_035) and in_slice.throughput == MEASURED_CURVE.at(3_345)
+    assert full.core_s == pytest.approx(full.particle_steps / MEASURED_CURVE.at(full.n_particles))
+
+
+THROUGHPUT = re.compile(r"<!-- throughput:start -->\n(?P<body>.*?)<!-- throughput:end -->", re.S)
+
+
+def test_the_throughput_table_and_the_ratios_the_page_draws_from_it():
+    text = FIDELITY.read_text(encoding="utf-8")
+    curve = pd.read_csv(TABLES / "throughput-curve.csv")
+    assert THROUGHPUT.search(text)["body"] == markdown_curve_table(curve)
+    two = curve[curve["at_once"] == 2].set_index("size")["particle_steps_per_cpu_s"]
+    section = text[text.index("### Throughput against the grain count"):text.index("### What a production point")]
+    section = " ".join(section.split())
+    assert f"the rate falls by a factor of {two['smoke'] / two['large']:.1f}" in section
+    assert f"(a factor of {two['demo'] / two['production']:.1f})" in section
+    ratios = curve["ratio_to_alone"]
+    assert f"at every size ({ratios.min():.2f}–{ratios.max():.2f})" in section
+    quiet = pd.read_csv(TABLES / "quiet-throughput.csv")
+    quiet_rate = float((quiet["n_particles"] * quiet["n_steps"] / quiet["cpu_s"]).mean())
+    demo_quiet = _throughput_of_the_demo_ladder()
+    spread = f"{quiet['cpu_s'].min():.0f}–{quiet['cpu_s'].max():.0f} CPU s"
+    assert f"on a quiet one (issue 24's two runs, {spread}" in section
+    assert f"ran at {quiet_rate / 1e6:.1f}e6 particle-steps" in section
+    assert f"the demo at {demo_quiet / 1e6:.2f}e6" in section
+    assert f"production scene ({quiet_rate / demo_quiet:.2f}) as this table's ({two['production'] / two['demo']:.2f})" \
+        in section
+    after = " ".join(text[text.index("<!-- cost:end -->"):text.index("## Stability maps")].split())
+    assert f"divide them by about {quiet_rate / two['production']:.1f}" in after
+    assert f"{quiet['cpu_s'].min() / 60:.1f}–{quiet['cpu_s'].max() / 60:.1f} core-minutes a run in the slice" in after
 
 
 #: the defaults before docs/fidelity.md chose them (the ladders' base specs pin them)
@@ -171,11 +194,14 @@ def test_scene_md_gives_the_defaults_and_the_cost_the_page_does():
     assert f"Soft grains ({e_mpa:g} MPa" in sentence
     assert f"a slice {BY_KEY['slice_width_d'].default:g} d wide" in sentence
     assert f"a timestep of {BY_KEY['timestep_rayleigh_fraction'].default:g} t_R" in sentence
-    throughput = float(f"{_throughput_of_the_demo_ladder():.3g}")  # as docs/fidelity.md states it
-    full = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput, EXPERIMENT_DEPTH_M)
-    in_slice = point_cost(resolved_parameters((0.39, 28.0, 90.0)), throughput)
-    assert f"{in_slice.core_minutes:.1f} core-minutes a run in its slice" in sentence
-    assert f"{full.core_minutes / 60:.1f} core-hours at the experiment's full 150 mm depth" in sentence
+    full = point_cost(resolved_parameters(FIG2_POINT), MEASURED_CURVE, EXPERIMENT_DEPTH_M)
+    in_slice = point_cost(resolved_parameters(FIG2_POINT), MEASURED_CURVE)
+    quiet = pd.read_csv(TABLES / "quiet-throughput.csv")
+    assert (f"A production run ({in_slice.n_particles:,} grains) then costs {in_slice.core_minutes:.1f} core-minutes "
+            f"in its slice") in sentence
+    assert f"({quiet['cpu_s'].min() / 60:.1f}–{quiet['cpu_s'].max() / 60:.1f} on a quiet one)" in sentence
+    assert (f"at least {full.core_minutes / 60:.1f} core-hours at the experiment's full 150 mm depth "
+            f"({full.n_particles:,} grains)") in sentence
 
 
 def _hand_table(header_start: str) -> list[list[str]]:
@@ -212,3 +238,63 @@ def test_the_stability_maps_mu_eff_and_cost_are_their_ladders(header, name, mu_c
             assert ("significant" in cells[5]) == bool(row["significant"])
         checked += 1
     assert checked >= 7
+
+
+def _block(name: str) -> str:
+    match = re.search(rf"<!-- {name}:start -->\n(?P<body>.*?)<!-- {name}:end -->", FIDELITY.read_text(encoding="utf-8"),
+                      re.S)
+    assert match, f"docs/fidelity.md has no {name} block"
+    return match["body"]
+
+
+def _section(title: str) -> str:
+    text = FIDELITY.read_text(encoding="utf-8")
+    start = text.index(title)
+    return " ".join(text[start:text.index("\n### ", start + 1)].split())
+
+
+def test_the_production_ladders_table_is_its_stored_runs():
+    """The partial production ladder: the page's table is rungs_table of the stored runs, its runs' cost is the
+    planner's particle-steps at the quiet machine's measured rate, and what the page concludes holds in the table."""
+    from studies.partial_ladder import markdown_rungs, rungs_table
+
+    runs = pd.read_csv(TABLES / "production-runs.csv")
+    table = rungs_table(runs, "youngs_modulus_pa=5e+07")
+    assert _block("production") == markdown_rungs(table, "youngs_modulus_pa=5e+07", 4)
+    manifest = pd.read_csv(TABLES / "production-manifest.csv")
+    assert set(runs["run_id"]) <= set(manifest["run_id"]) and len(manifest) == 28
+    quiet = pd.read_csv(TABLES / "quiet-throughput.csv")
+    rate = float((quiet["n_particles"] * quiet["n_steps"] / quiet["cpu_s"]).mean())
+    core_hours = float((manifest["n_particles"] * manifest["n_steps"]).sum()) / rate / 3600
+    section = _section("### The production scene: 3,345 grains")
+    assert f"Its 28 runs cost about {core_hours:.1f} core-hours on a quiet machine" in section
+    loaded = float((manifest["n_particles"] * manifest["n_steps"]).sum()) / MEASURED_CURVE.at(3345) / 3600
+    assert 1.8 < loaded / core_hours < 2.5  # "twice that on this loaded one"
+    base, stiff = (table.set_index("rung").loc[r] for r in ("base", "youngs_modulus_pa=5e+07"))
+    assert abs(base["relative_error"]) < 0.05 and not base["significant"]  # "within the ladders' 5%, not beyond"
+    assert abs(base["basal_friction"] - stiff["basal_friction"]) < 0.01  # "mu_b is the same on both rungs"
+    assert set(table["rung"]) == {"base", "youngs_modulus_pa=5e+07"}  # "the timestep and slice rungs ... not run"
+
+
+def test_the_size_ladders_table_and_what_the_page_concludes():
+    from studies.size_ladder import markdown_size_table
+
+    table = pd.read_csv(TABLES / "size.csv")
+    assert _block("size") == markdown_size_table(table)
+    rows = table.set_index("box_width_mm")
+    assert list(rows.index) == [40.0, 24.0, 16.0, 8.0] and (rows["height0_d"] - 7.5).abs().max() < 1e-9
+    section = _section("### The size ladder")
+    assert (rows["runs"] == 4).loc[[24.0, 16.0, 8.0]].all()
+    for box in (24.0, 16.0):  # "at matched heights ... within the seeds' spread"
+        assert not rows.loc[box, "band_significant"]
+    assert not rows.loc[16.0, "significant"]
+    for box in (24.0, 16.0):
+        assert f"{100 * rows.loc[box, 'relative_error']:.1f}".lstrip("-") in section
+    twenty_four = rows.loc[24.0]  # "reads 1.5% low, just beyond 2 standard errors"
+    assert twenty_four["significant"] and abs(twenty_four["mu_error"]) < 2.5 * twenty_four["mu_error_sd"]
+    ratio = rows.loc[40.0, "particle_steps"] / rows.loc[16.0, "particle_steps"]
+    assert f"The 16 mm box does it with 1/{ratio:.0f} of the particle-steps" in section
+    eight = rows.loc[8.0]
+    diameter_mm = eight["section_mm2"] / (8.0 * eight["height0_d"])  # H0 = S / (L d)
+    assert f"The 8 mm box ({8.0 / diameter_mm:.0f} d long) reads low" in section
+    assert eight["mu_error"] < 0 and eight["significant"] and abs(eight["relative_error"]) < 0.05  # "reads low ..."
