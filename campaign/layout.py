@@ -28,6 +28,7 @@
         log.liggghts       LIGGGHTS log
         dumps/dump.<step>.txt   text dumps of the shaking phase
         basal.txt          the floor's force on the layer and the layer's velocity, ~32 samples per period
+        drift.txt          tribometer only: the layer's centre of mass and velocity at the end of every period
       results/
         runs.csv           one row per processed run (every done run, those no longer planned marked)
         friction_law.json  the friction law across runs (Eq. (9), mu_P(I), zeta, Eq. (10))
@@ -83,6 +84,8 @@ DUMPS = "dumps"
 RUN_ID = re.compile(r"[A-Za-z0-9_.+\-]{1,200}")
 #: The floor's force on the layer and the layer's velocity while it shakes (fix ave/time; docs/run-json.md).
 BASAL = "basal.txt"
+#: The tribometer's stroboscopic samples of the layer's centre of mass and velocity (fix ave/time; docs/run-json.md).
+DRIFT = "drift.txt"
 #: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
 DUMP_PATTERN = "dumps/dump.*.txt"
 
@@ -127,6 +130,11 @@ class RunPaths:
     def basal(self) -> Path:
         """The floor's force on the layer and its velocity relative to the tray, ~32 samples per period."""
         return self.root / BASAL
+
+    @property
+    def drift(self) -> Path:
+        """The tribometer's centre of mass and velocity of the layer at the end of every period."""
+        return self.root / DRIFT
 
     @property
     def screen(self) -> Path:

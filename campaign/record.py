@@ -85,6 +85,22 @@ class RunParameters:
         Peak acceleration a w^2/g of the pre-compaction shaking [-].
     precompaction_periods : int
         Periods of pre-compaction shaking [-].
+    scene : str
+        ``"droplet"`` (the paper's spreading layer) or ``"tribometer"`` (a periodic layer drifting under a tilt).
+    layer_height_m : float
+        Tribometer: height H of the layer, packed-equivalent [m] (the spec's ``layer_height_d`` times d).
+    tilt : float
+        Tribometer: the body force along x as a fraction of g, s = F/N [-].
+    tribometer_length_m : float
+        Tribometer: length Lx of the x-periodic box [m] (the spec's ``tribometer_length_d`` times d).
+    tribometer_settle_periods : int
+        Tribometer: settling time after the pour, in vibration periods [-].
+    tribometer_shake_periods : int
+        Tribometer: shaking time, in vibration periods [-].
+    grain_shape : str
+        ``"sphere"``, or ``"clump2"``, ``"clump3"``, ``"clump4"``: rigid clumps of 2-4 overlapping spheres.
+    floor_rolling_friction : float or None
+        Rolling friction coefficient grain-floor [-]; None when the spec leaves it unset (then ``rolling_friction``).
     throughput_particle_steps_per_core_s : float
         LIGGGHTS throughput the cost estimates assume [particle-steps/(core s)].
     expected_mu : float or None
@@ -118,6 +134,14 @@ class RunParameters:
     precompaction_frequency_hz: float
     precompaction_gamma: float
     precompaction_periods: int
+    scene: str
+    layer_height_m: float
+    tilt: float
+    tribometer_length_m: float
+    tribometer_settle_periods: int
+    tribometer_shake_periods: int
+    grain_shape: str
+    floor_rolling_friction: float | None
     throughput_particle_steps_per_core_s: float
     expected_mu: float | None
 
@@ -125,7 +149,8 @@ class RunParameters:
     def from_spec(cls, params: Mapping[str, Any]) -> "RunParameters":
         """The parameters of a run from its resolved spec keys in the spec's units (``amplitude_mm``, ...).
 
-        ``slice_width_d`` is multiplied by the grain diameter; every other key by its SI factor
+        A key in grain diameters (``slice_width_d``, ``layer_height_d``, ``tribometer_length_d``) is multiplied by
+        the grain diameter; every other key by its SI factor
         (:attr:`~campaign.planning.parameters.Parameter.to_si`). The values are otherwise taken as the spec
         resolved them.
         """
@@ -160,8 +185,8 @@ class RunParameters:
 
 
 def _in_si(param: Parameter, value: Any, diameter_m: float) -> Any:
-    """``value`` of ``param`` (in the spec's unit) in SI; ``slice_width_d`` needs the grain diameter."""
-    if param.key == "slice_width_d":
+    """``value`` of ``param`` (in the spec's unit) in SI; a key in grain diameters (unit ``d``) needs the diameter."""
+    if param.unit == "d":
         return value * diameter_m
     if param.kind is float and param.to_si != 1.0 and value is not None:
         return value * param.to_si

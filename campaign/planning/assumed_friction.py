@@ -9,7 +9,10 @@ with the default contacts the DEM gives mu_eff 0.64-0.75 (demo, a = 0.30-0.50 mm
    with a finite ``mu_eff``, i.e. flags ok, not_linear, compacting) at this run's driving point
    (every parameter but the seed), else at the nearest measured point in ``Gamma``;
 3. :data:`DEFAULT_EXPECTED_MU` = 0.70, the DEM's mu_eff with the default contacts (demo: 0.64,
-   0.68, 0.75 at Gamma = 0.95, 1.23, 1.58; 24 seed replicates at Gamma = 1.23: 0.68 +/- 0.02).
+   0.68, 0.75 at Gamma = 0.95, 1.23, 1.58; 24 seed replicates at Gamma = 1.23: 0.68 +/- 0.02); for the
+   tribometer scene :data:`DEFAULT_TRIBOMETER_MU` = 0.57, the drift's mu with the default contacts.
+
+Measured runs count only for runs of their own scene (a tribometer's mu is not a droplet's mu_eff).
 
 :class:`ExpectedFriction` carries the value and a sentence saying which of these it is; every
 message that uses it quotes that sentence.
@@ -28,6 +31,9 @@ from campaign.record import RunParameters, RunRecord
 
 #: The friction assumed when the spec sets none and no run of the campaign measured one.
 DEFAULT_EXPECTED_MU = 0.70
+#: The same for the tribometer scene: mu from the drift at a = 0.39 mm, f = 28 Hz, 0.55-0.61 over heights of 3-6 d
+#: and tilts of 0.03-0.10 (notes/tribometer.md; docs/scene.md)
+DEFAULT_TRIBOMETER_MU = 0.57
 #: The parameters that make a driving point: all that enter the run id, except the seed.
 _POINT_KEYS = tuple(p.si_name for p in PARAMETERS if p.in_run_id and p.key != "seed")
 
@@ -99,14 +105,20 @@ def expected_friction(si: RunParameters, gamma: float, measured: list[_Measured]
     """
     if si.expected_mu is not None:
         return ExpectedFriction(float(si.expected_mu), "expected_mu in the spec")
+    measured = [m for m in measured if m.si.scene == si.scene]
     if measured:
         here = [m.mu for m in measured if m.point == _point(si)]
         if here:
             return ExpectedFriction(_median(here), f"median of {_runs(len(here))} at this point, results/runs.csv")
         nearest = min(measured, key=lambda m: abs(math.log(m.gamma / gamma)) if gamma > 0 else 0.0)
         there = [m.mu for m in measured if m.point == nearest.point]
+        layer = (f"H = {nearest.si.layer_height_m / nearest.si.grain_diameter_m:g} d" if si.scene == "tribometer"
+                 else f"S = {nearest.si.section_m2 * 1e6:g} mm2")
         where = (f"Gamma = {nearest.gamma:.3g}, a = {nearest.si.amplitude_m * 1e3:g} mm, "
-                 f"f = {nearest.si.frequency_hz:g} Hz, S = {nearest.si.section_m2 * 1e6:g} mm2")
+                 f"f = {nearest.si.frequency_hz:g} Hz, {layer}")
         return ExpectedFriction(_median(there), f"median of {_runs(len(there))} at the nearest measured point, "
                                                 f"{where}, results/runs.csv")
+    if si.scene == "tribometer":
+        return ExpectedFriction(DEFAULT_TRIBOMETER_MU, "the tribometer's default; no tribometer run of this "
+                                                       "campaign has a mu yet")
     return ExpectedFriction(DEFAULT_EXPECTED_MU, "the default; no run of this campaign has a mu_eff yet")

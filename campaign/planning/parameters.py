@@ -55,6 +55,9 @@ class Parameter:
     #: the switch of an optional stage this key belongs to (``precompaction``): while the switch is ``"off"`` the
     #: key changes no deck and stays out of the run id, so runs planned before the stage existed keep their ids
     stage: str | None = None
+    #: the scenes this key belongs to (``("droplet",)``: the droplet's section, box and tray); None: every scene. In
+    #: another scene the key changes no deck and stays out of the run id
+    scenes: tuple[str, ...] | None = None
 
     def range_text(self) -> str:
         """The allowed range in words, with the unit: ``0 < value <= 5 mm``."""
@@ -81,6 +84,13 @@ def _p(key: str, si_name: str, to_si: float, unit: str, kind: type, default: Any
     return Parameter(key, si_name, to_si, unit, kind, default, doc, **kw)
 
 
+#: The scenes (``scene``): the droplet spreading from a confining box (the paper), and the tribometer, a layer periodic
+#: in x and y drifting under a small tilt (docs/scene.md)
+SCENES = ("droplet", "tribometer")
+DROPLET, TRIBOMETER = ("droplet",), ("tribometer",)
+#: The grain shapes (``grain_shape``): spheres, or rigid clumps of 2, 3 or 4 equal overlapping spheres
+GRAIN_SHAPES = ("sphere", "clump2", "clump3", "clump4")
+
 PARAMETERS: tuple[Parameter, ...] = (
     # --- vibration and layer (the paper's control parameters a, f, S) ---
     _p("amplitude_mm", "amplitude_m", 1e-3, "mm", float, 0.39,
@@ -90,11 +100,13 @@ PARAMETERS: tuple[Parameter, ...] = (
        "tray vibration frequency f (the paper uses 15-30 Hz)", low=1.0, high=200.0),
     _p("section_mm2", "section_m2", 1e-6, "mm2", float, 90.0,
        "cross-section S of the layer in the x-z plane (packed-equivalent), the paper's S", low=0.0,
-       high=10000.0, low_open=True),
+       high=10000.0, low_open=True, scenes=DROPLET),
     _p("box_width_mm", "box_width_m", 1e-3, "mm", float, 40.0,
-       "inner width Lx of the confining box along x (the paper: 40 mm)", low=0.0, high=1000.0, low_open=True),
+       "inner width Lx of the confining box along x (the paper: 40 mm)", low=0.0, high=1000.0, low_open=True,
+       scenes=DROPLET),
     _p("tray_length_mm", "tray_length_m", 1e-3, "mm", float, 200.0,
-       "length of the tray along x; end walls stand at +-tray_length/2", low=0.0, high=5000.0, low_open=True),
+       "length of the tray along x; end walls stand at +-tray_length/2", low=0.0, high=5000.0, low_open=True,
+       scenes=DROPLET),
     # --- grains (Fontainebleau-like sand) ---
     _p("grain_diameter_um", "grain_diameter_m", 1e-6, "um", float, 300.0,
        "mean grain diameter d (the paper: about 300 um)", low=10.0, high=10000.0),
@@ -139,10 +151,11 @@ PARAMETERS: tuple[Parameter, ...] = (
        study_high=3.0, why_study="the stability map of docs/fidelity.md spans 0.1-3 t_R; beyond, every grain "
        "is lost within a few steps and there is nothing left to map"),
     _p("settle_s", "settle_s", 1.0, "s", float, 0.2,
-       "settling time in the confining box before it is removed", low=0.0, high=100.0, low_open=True),
+       "settling time in the confining box before it is removed", low=0.0, high=100.0, low_open=True,
+       scenes=DROPLET),
     _p("shake_s", "shake_s", 1.0, "s", float, 3.0,
        "shaking time after the box is removed (rounded up to whole periods)", low=0.0, high=1000.0,
-       low_open=True),
+       low_open=True, scenes=DROPLET),
     _p("frames_per_period", "frames_per_period", 1.0, "", int, 1,
        "dump frames per vibration period (1 = stroboscopic, same tray phase every frame)", low=1, high=100),
     _p("seed", "seed", 1.0, "", int, 0,
@@ -165,6 +178,39 @@ PARAMETERS: tuple[Parameter, ...] = (
     _p("precompaction_periods", "precompaction_periods", 1.0, "", int, 20,
        "periods of pre-compaction shaking (the paper's minute at 40 Hz is 2400), then 0.02 s at rest in the box",
        low=1, high=10000, stage="precompaction"),
+    # --- the scene: the droplet (default) or the tribometer, a periodic layer drifting under a tilt (docs/scene.md) ---
+    _p("scene", "scene", 1.0, "", str, "droplet",
+       "'droplet': the paper's layer released from a confining box, mu from its spreading (Eq. (8)); 'tribometer': a "
+       "layer periodic in x and y on the same floor, shaken the same way, tilted by a small body force, mu from its "
+       "drift (docs/scene.md)", choices=SCENES, stage="scene"),
+    _p("layer_height_d", "layer_height_m", None, "d", float, 6.0,
+       "tribometer: height H of the layer (packed-equivalent, at packing_fraction) in grain diameters",
+       low=1.0, high=100.0, scenes=TRIBOMETER,
+       why_range="below 1 d there is no layer; above 100 d the run costs hours and the droplet's layers are 3-12 d"),
+    _p("tilt", "tilt", 1.0, "", float, 0.05,
+       "tribometer: the tilt s, a body force s g along x on every grain (F/N = s); linear response needs s well "
+       "below mu (s <= 0.1 measured linear; docs/scene.md)", low=0.0, high=0.5, high_open=True, scenes=TRIBOMETER,
+       why_range="the layer must not slide on the tilt alone (s < mu); the planner refuses s >= mu/2 and warns "
+                 "above the linear range"),
+    _p("tribometer_length_d", "tribometer_length_m", None, "d", float, 10.0,
+       "tribometer: length Lx of the x-periodic box in grain diameters (its width along y is slice_width_d)",
+       low=4.0, high=1000.0, scenes=TRIBOMETER,
+       why_range="a box under 4 d lets a grain touch its own periodic image"),
+    _p("tribometer_settle_periods", "tribometer_settle_periods", 1.0, "periods", int, 3,
+       "tribometer: settling time after the pour, in vibration periods, before tilt and shaking start",
+       low=1, high=1000, scenes=TRIBOMETER),
+    _p("tribometer_shake_periods", "tribometer_shake_periods", 1.0, "periods", int, 40,
+       "tribometer: shaking time in vibration periods (the drift is measured over the periods after the transient)",
+       low=8, high=100000, scenes=TRIBOMETER,
+       why_range="the analysis cuts at least 2 periods of transient and needs 4 blocks of periods after it"),
+    # --- grain shape: spheres or clumps of overlapping spheres, in either scene ---
+    _p("grain_shape", "grain_shape", 1.0, "", str, "sphere",
+       "'sphere', or 'clump2' / 'clump3' / 'clump4': rigid clumps of 2, 3 or 4 equal overlapping spheres "
+       "(a dumbbell, a triangle, a tetrahedron) of the same volume-equivalent diameter and size distribution, "
+       "an angular grain (fix multisphere: serial runs only)", choices=GRAIN_SHAPES, stage="grain_shape"),
+    _p("floor_rolling_friction", "floor_rolling_friction", 1.0, "", float, None,
+       "rolling friction coefficient grain-floor (epsd2), apart from the grain-grain rolling_friction; unset: "
+       "rolling_friction", low=0.0, high=1.0, example=0.2, unset="unset: rolling_friction"),
     # --- cost model (changes no deck) ---
     _p("throughput_particle_steps_per_core_s", "throughput_particle_steps_per_core_s", 1.0,
        "particle-steps/(core s)", float, 5.5e6,
@@ -182,8 +228,14 @@ BY_KEY: dict[str, Parameter] = {p.key: p for p in PARAMETERS}
 
 
 def is_active(param: Parameter, params: dict[str, Any]) -> bool:
-    """Whether ``param`` changes the run ``params`` describe: always, unless its stage is switched ``"off"``."""
-    return param.stage is None or params[param.stage] != "off"
+    """Whether ``param`` changes the run ``params`` describe: always, unless its stage is switched off (its switch at
+    the switch's default: ``precompaction = "off"``, ``scene = "droplet"``, ``grain_shape = "sphere"``), it belongs
+    to another scene, or it is a key left unset (``floor_rolling_friction``: the value of another key)."""
+    if param.scenes is not None and params.get("scene", BY_KEY["scene"].default) not in param.scenes:
+        return False
+    if param.stage is not None and params[param.stage] == BY_KEY[param.stage].default:
+        return False
+    return not (param.default is None and params.get(param.key) is None)
 
 #: Scene scale per preset: explicit keys in the spec override these.
 PRESETS: dict[str, dict[str, Any]] = {

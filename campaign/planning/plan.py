@@ -25,7 +25,7 @@ from campaign.atomic import Replacement, write_if_changed, write_json
 from campaign.planning.throughput import measured_throughput
 from campaign.running.claims import claim_lock
 from campaign.planning.estimate import PlanTotals, check_limits, check_memory, frames_of, size_words
-from campaign.layout import BASAL, DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
+from campaign.layout import BASAL, DRIFT, DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
 from campaign.errors import LayoutError, SpecError
 from campaign.planning.assumed_friction import expected_friction, measured_runs
 from campaign.planning.parameters import BY_KEY, PARAMETERS, is_active
@@ -40,6 +40,8 @@ from physics.theory import gamma
 CORE_COLUMNS = ("run_id", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number", "n_particles",
                 "timestep_s", "n_steps", "est_core_seconds")
 FRAME_TEMPLATES = {"tray": "tray.liggghts.j2", "lab": "lab.liggghts.j2"}
+#: the deck of a scene other than the droplet's (whose deck is its frame's)
+SCENE_TEMPLATES = {"tribometer": "tribometer.liggghts.j2"}
 MESH_TEMPLATE = "tray_mesh.stl.j2"
 #: runs whose deck and run.json stay as they ran (a damaged one too: its outputs are kept until it is named)
 FINISHED_STATES = ("running", "done", "damaged")
@@ -92,15 +94,20 @@ MAX_WARNINGS = 200
 
 
 def make_run_id(params: dict[str, Any], grid_keys: list[str]) -> str:
-    """A readable, stable id: the paper's a, f, S, the replicate, any other grid axis that changes the run, and a
-    parameter hash."""
-    parts = [f"a{params['amplitude_mm']:g}mm", f"f{params['frequency_hz']:g}Hz", f"S{params['section_mm2']:g}mm2",
-             f"r{params['seed']}"]
+    """A readable, stable id: the paper's a, f, S (the tribometer's layer height H instead of S), the replicate, any
+    other grid axis that changes the run, and a parameter hash."""
+    layer = (f"H{params['layer_height_d']:g}d" if params.get("scene") == "tribometer"
+             else f"S{params['section_mm2']:g}mm2")
+    parts = [f"a{params['amplitude_mm']:g}mm", f"f{params['frequency_hz']:g}Hz", layer, f"r{params['seed']}"]
     for key in grid_keys:
-        if key not in ("amplitude_mm", "frequency_hz", "section_mm2", "seed") and is_active(BY_KEY[key], params):
+        if key not in NAMED_KEYS and is_active(BY_KEY[key], params):
             value = params[key]
             parts.append(f"{key}{value:g}" if isinstance(value, (int, float)) else f"{key}-{value}")
     return "_".join(parts) + "_" + run_parameter_hash(params)[:8]
+
+
+#: the keys every run id names first (a, f, the layer, the replicate)
+NAMED_KEYS = ("amplitude_mm", "frequency_hz", "section_mm2", "layer_height_d", "seed")
 
 
 def _scenes(spec: Spec, throughput: float | None,
@@ -127,14 +134,14 @@ def iter_runs(spec: Spec, *, spec_sha: str, ligg_version: str, throughput: float
     the spec's ``expected_mu``, else the campaign's measured ``mu_eff`` (``layout``'s results), else
     the default (``measured``: those runs, when the caller has read them already).
     """
-    template_sha = templates_sha256(list(FRAME_TEMPLATES.values()) + [MESH_TEMPLATE])
+    template_sha = templates_sha256([*FRAME_TEMPLATES.values(), *SCENE_TEMPLATES.values(), MESH_TEMPLATE])
     measured = measured_runs(layout) if measured is None else measured
     for run_id, params, si, scene in _scenes(spec, throughput, measured):
         derived = scene.derived_record()
         context = {"run_id": run_id, "frame": si.frame, "version": __version__, "si": si,
                    "derived": derived, "tray_mesh_files": TRAY_MESHES, "dump_pattern": DUMP_PATTERN,
-                   "basal_file": BASAL}
-        deck = render(FRAME_TEMPLATES[si.frame], context)
+                   "basal_file": BASAL, "drift_file": DRIFT}
+        deck = render(SCENE_TEMPLATES.get(si.scene, FRAME_TEMPLATES[si.frame]), context)
         meshes = {name: render(MESH_TEMPLATE, {"name": name, "mesh": scene.tray_meshes_m[name]})
                   for name in TRAY_MESHES} if si.frame == "lab" else {}
         record = {"run_id": run_id, "parameters": params, "si": si.as_si(), "derived": derived,

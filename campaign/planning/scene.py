@@ -11,8 +11,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
 from campaign.errors import SpecError
-from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, ExpectedFriction
+from campaign.planning.assumed_friction import DEFAULT_EXPECTED_MU, DEFAULT_TRIBOMETER_MU, ExpectedFriction
 from campaign.planning.parameters import BY_KEY, PARAMETERS
+from campaign.planning.shapes import MULTISPHERE_COST_FACTOR, Shape, floor_rolling_friction, grain_counts, grain_shape
+from campaign.planning.tribometer import tribometer_steps
 from campaign.record import RunParameters
 from physics.continuum import required_shake_time_s
 from physics import theory
@@ -118,6 +120,20 @@ class Scene:
     est_core_seconds: float
     #: the deck allows a Young's modulus below LIGGGHTS' SI floor (``soft_particles yes``)
     soft_particles: bool = False
+    #: grains (clumps count once; ``n_particles`` counts the spheres LIGGGHTS integrates)
+    n_grains: int = 0
+    #: the grain shape (campaign.planning.shapes): spheres per grain, r/D of a clump's spheres, the smallest sphere,
+    #: each size's clump template ([x, y, z, r] per sphere, m), LIGGGHTS' Monte Carlo tries
+    spheres_per_grain: int = 1
+    sphere_radius_over_diameter: float = 0.5
+    smallest_sphere_radius_m: float = 0.0
+    clump_templates_m: list[list[list[float]]] = field(default_factory=list)
+    multisphere_ntry: int = 0
+    multisphere_ntry_mc: int = 0
+    #: the grain-floor rolling friction coefficient (floor_rolling_friction, else rolling_friction)
+    floor_rolling_friction: float = 0.0
+    #: the tribometer's stroboscopic samples of the layer's centre of mass, every this many steps (0: none)
+    drift_every_steps: int = 0
     choices: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -263,10 +279,10 @@ def _check_step_counts(si: RunParameters, steps: dict[str, float], dt_s: float, 
                         f"takes a longer step)")
 
 
-def _time_steps(si: RunParameters, sizes: _Sizes, period_s: float, notes: _Notes) -> dict[str, Any]:
-    """The timestep (a fraction of the smallest grain's Rayleigh time, a whole number per frame) and step counts."""
-    t_r = rayleigh_time_s(sizes.smallest_m / 2.0, si.grain_density_kg_m3, si.youngs_modulus_pa,
-                          si.poisson_ratio)
+def _time_steps(si: RunParameters, smallest_radius_m: float, period_s: float, notes: _Notes) -> dict[str, Any]:
+    """The timestep (a fraction of the Rayleigh time of the smallest sphere: the smallest grain, or a clump's sphere;
+    a whole number per frame) and step counts."""
+    t_r = rayleigh_time_s(smallest_radius_m, si.grain_density_kg_m3, si.youngs_modulus_pa, si.poisson_ratio)
     dt_max = si.timestep_rayleigh_fraction * t_r
     fpp = si.frames_per_period
     n_periods = math.ceil(si.shake_s * si.frequency_hz - 1e-9)
@@ -317,16 +333,22 @@ def _preparation(si: RunParameters, dt: float, per_frame: int, settle_steps: int
             "precompaction_omega_rad_s": omega, "precompaction_amplitude_m": amplitude, "rest_steps": rest}
 
 
-def _grains(si: RunParameters, sizes: _Sizes, layer_h: float, notes: _Notes) -> dict[str, Any]:
-    """The mass poured into the slice, the grain count it makes, and the height it is poured from."""
-    rho = si.grain_density_kg_m3
-    slice_volume = si.section_m2 * si.slice_width_m
-    insert_mass = si.packing_fraction * slice_volume * rho
-    grain_mass = [rho * math.pi / 6.0 * dd ** 3 for dd in sizes.diameters_m]
-    n_particles = int(round(insert_mass * sum(w / m for w, m in zip(sizes.mass_fractions, grain_mass))))
-    if n_particles < 20:
-        raise SpecError(f"the layer holds only {n_particles} grains; raise section_mm2 or slice_width_d "
+def _grain_counts(insert_mass: float, si: RunParameters, sizes: _Sizes, shape: Shape) -> dict[str, int]:
+    """The grains a mass makes and the spheres LIGGGHTS integrates; :class:`SpecError` under 20 grains."""
+    n_grains, n_particles = grain_counts(insert_mass, si.grain_density_kg_m3, sizes.diameters_m, sizes.mass_fractions,
+                                         shape)
+    if n_grains < 20:
+        key = "layer_height_d or tribometer_length_d" if si.scene == "tribometer" else "section_mm2"
+        raise SpecError(f"the layer holds only {n_grains} grains; raise {key} or slice_width_d "
                         f"(at least 20 grains are needed for a height profile)")
+    return {"n_grains": n_grains, "n_particles": n_particles}
+
+
+def _grains(si: RunParameters, sizes: _Sizes, shape: Shape, layer_h: float, notes: _Notes) -> dict[str, Any]:
+    """The mass poured into the slice, the grain count it makes, and the height it is poured from."""
+    slice_volume = si.section_m2 * si.slice_width_m
+    insert_mass = si.packing_fraction * slice_volume * si.grain_density_kg_m3
+    counts = _grain_counts(insert_mass, si, sizes, shape)
     insert_h = layer_h * si.packing_fraction / INSERT_PACKING + sizes.largest_m
     t_fall = math.sqrt(2.0 * insert_h / G)
     if si.settle_s < 3.0 * t_fall:
@@ -335,7 +357,7 @@ def _grains(si: RunParameters, sizes: _Sizes, layer_h: float, notes: _Notes) -> 
                               f"{math.ceil(3 * t_fall * 100 - 1e-9) / 100:.2f} s")  # rounded up: never the value refused
     notes.choices["insertion"] = (f"{insert_mass:.4g} kg = packing_fraction x S x slice x rho, poured loose "
                                   f"(volume fraction {INSERT_PACKING:g}) into the box up to {insert_h * 1e3:.3g} mm")
-    return {"insert_mass_kg": insert_mass, "n_particles": n_particles, "insert_height_m": insert_h}
+    return {"insert_mass_kg": insert_mass, **counts, "insert_height_m": insert_h}
 
 
 def _tray_meshes(tray_m: float, slice_m: float, wall_height_m: float) -> dict[str, dict[str, list[float]]]:
@@ -376,9 +398,11 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None,
                 friction: ExpectedFriction | None = None) -> Scene:
     """Derive the scene of a run from its resolved parameters (spec keys and units).
 
-    The steps, in order: the driving, the grain sizes, the geometry checks, the spreading warnings,
-    the timestep and step counts, the grains poured, the domain (each step gives the :class:`Scene`
-    fields it derives); then the cost and the seeds.
+    The steps, in order: the driving, the grain sizes, the grains' shape and rolling friction
+    (:mod:`campaign.planning.shapes`), the geometry checks, the spreading warnings, the timestep and step counts, the
+    grains poured, the domain (each step gives the :class:`Scene` fields it derives; a tribometer run's geometry,
+    tilt, steps, layer and box are :func:`campaign.planning.tribometer.tribometer_steps`); then the cost and the
+    seeds.
     Raises :class:`SpecError` for combinations that cannot make a valid deck; returns warnings
     for those that run but fall in a known failure region (no spreading, thin layer...). The
     spreading warnings assume ``friction`` (:func:`campaign.planning.assumed_friction.expected_friction`; by default
@@ -389,20 +413,35 @@ def build_scene(params: dict[str, Any], *, throughput: float | None = None,
     _note_overrides(params, notes)
     driving = _driving(si)
     sizes = _sizes(si, notes)
-    layer_h = _check_geometry(params, si, sizes, notes)
+    shape = grain_shape(si, sizes.diameters_m, notes.choices)
+    floor_rolling = floor_rolling_friction(si, shape, notes.choices)
     if friction is None:
-        friction = (ExpectedFriction(float(si.expected_mu), "expected_mu in the spec")
-                    if si.expected_mu is not None else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
-    _check_spreading(si, driving["gamma"], friction, notes)
-    steps = _time_steps(si, sizes, driving["period_s"], notes)
-    grains = _grains(si, sizes, layer_h, notes)
-    box = _box(si, sizes, grains["insert_height_m"], notes)
+        default = (ExpectedFriction(DEFAULT_TRIBOMETER_MU, "the tribometer's default") if si.scene == "tribometer"
+                   else ExpectedFriction(DEFAULT_EXPECTED_MU, "the default"))
+        friction = ExpectedFriction(float(si.expected_mu), "expected_mu in the spec") \
+            if si.expected_mu is not None else default
+    if si.scene == "tribometer":
+        t_r = rayleigh_time_s(shape.smallest_sphere_radius_m, si.grain_density_kg_m3, si.youngs_modulus_pa,
+                              si.poisson_ratio)
+        layout = tribometer_steps(si, driving["gamma"], driving["period_s"], sizes.largest_m,
+                                  shape.smallest_sphere_radius_m, t_r, friction, G, INSERT_PACKING, notes.choices,
+                                  notes.warnings)
+        counts = _grain_counts(layout["insert_mass_kg"], si, sizes, shape)
+        parts = {**layout, **counts, "neighbor_skin_m": 0.5 * si.grain_diameter_m}
+    else:
+        layer_h = _check_geometry(params, si, sizes, notes)
+        _check_spreading(si, driving["gamma"], friction, notes)
+        steps = _time_steps(si, shape.smallest_sphere_radius_m, driving["period_s"], notes)
+        grains = _grains(si, sizes, shape, layer_h, notes)
+        box = _box(si, sizes, grains["insert_height_m"], notes)
+        parts = {**steps, **grains, **box, "layer_height_m": layer_h}
     contacts = _contacts(si, notes)
     rate = throughput if throughput else si.throughput_particle_steps_per_core_s
-    return Scene(**driving, **steps, **grains, **box, **contacts, grain_diameters_m=sizes.diameters_m,
-                 mass_fractions=sizes.mass_fractions, layer_height_m=layer_h,
+    cost = MULTISPHERE_COST_FACTOR if shape.clumps else 1.0
+    return Scene(**driving, **parts, **contacts, **shape.record(), grain_diameters_m=sizes.diameters_m,
+                 mass_fractions=sizes.mass_fractions, floor_rolling_friction=floor_rolling,
                  seeds=seeds_for(si.seed, len(sizes.diameters_m) + 2),
-                 est_core_seconds=grains["n_particles"] * steps["n_steps"] / rate + 0.4,
+                 est_core_seconds=parts["n_particles"] * parts["n_steps"] * cost / rate + 0.4,
                  choices=notes.choices, warnings=notes.warnings)
 
 

@@ -190,11 +190,21 @@ def _check_axis_key(source: str, axis: _Axis, key: str) -> None:
 
 def _check_stage_on(source: str, axis: _Axis, key: str, grid: dict[str, list[Any]], fixed: dict[str, Any]) -> None:
     """Refuse varying a key of a stage that is switched off (``precompaction_periods`` while ``precompaction`` is
-    ``'off'``): every value would make the same run."""
-    stage = BY_KEY[key].stage
-    if stage and key != stage and stage not in grid and fixed[stage] == "off":
-        others = BY_KEY[stage].choices[1:]
-        raise SpecError(f"{source}: {axis.table}.{key} varies the {stage} stage, which is off ({stage} = 'off'): "
+    ``'off'``), or of a scene the spec does not run (``layer_height_d`` in a droplet spec, ``section_mm2`` in a
+    tribometer spec): every value would make the same run."""
+    param = BY_KEY[key]
+    if param.scenes is not None and "scene" not in grid and fixed["scene"] not in param.scenes:
+        scene = fixed["scene"]
+        raise SpecError(f"{source}: {axis.table}.{key} is a key of the {' and '.join(param.scenes)} scene, and this "
+                        f"spec runs scene = {scene!r}: {axis.same}; set scene = {param.scenes[0]!r}, or drop "
+                        f"{axis.table}.{key}"
+                        + ("; the tribometer's layer is layer_height_d (in grain diameters), not section_mm2"
+                           if key == "section_mm2" else ""))
+    stage = param.stage
+    off = BY_KEY[stage].default if stage else None
+    if stage and key != stage and stage not in grid and fixed[stage] == off:
+        others = [c for c in BY_KEY[stage].choices or () if c != off]
+        raise SpecError(f"{source}: {axis.table}.{key} varies the {stage} stage, which is off ({stage} = {off!r}): "
                         f"{axis.same}; set {stage} = {others[0]!r} (or another of "
                         f"{', '.join(repr(c) for c in others)}), or drop {axis.table}.{key}")
 

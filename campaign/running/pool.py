@@ -18,8 +18,8 @@ from campaign.planning.throughput import write_throughput
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.running.progress import CampaignSnapshot, PlainReporter, Reporter
-from campaign.running.runner import (POLL_S, RunOutcome, StopRequest, check_programs, check_run_options, default_jobs,
-                             edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
+from campaign.running.runner import (POLL_S, RunOutcome, StopRequest, check_programs, check_run_options, check_serial,
+                             default_jobs, edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
 from campaign.running.state import DAMAGED, DONE, EDITED_DECK, FAILED, RunState
 from campaign.running.hosts import hostname, utc_now
 from campaign.running.recovery import read_state
@@ -160,6 +160,7 @@ def run_campaign(layout: CampaignLayout, *, jobs: int | None = None, ranks: int 
             if kept_finished(states[run_id], retry_failed=retry_failed, rerun_done=run_id in named,
                              edited_ok=states[run_id].cause == EDITED_DECK  # the deck is hashed only then
                              and edited_ok(layout.run(run_id), allow_edited)) is None]
+    check_serial({run_id: rows.get(run_id, {}).get("grain_shape", "sphere") for run_id in todo}, ranks)
     if todo:  # a missing liggghts or mpirun is said once, before any run is claimed (none is marked failed)
         check_programs(ranks)
     todo.sort(key=lambda run_id: -_number(rows[run_id], "est_core_seconds"))

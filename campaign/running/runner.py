@@ -272,6 +272,17 @@ def check_programs(ranks: int) -> None:
                        f"{'it' if len(missing) == 1 else 'them'} (make deps) or fix PATH, then run again")
 
 
+def check_serial(shapes: dict[str, str], ranks: int) -> None:
+    """Raise :class:`SpecError` when a run of clumps (``shapes``: run id -> its ``grain_shape``) is to run on more
+    than one MPI rank: the public LIGGGHTS 3.8 runs fix multisphere serially only."""
+    clumps = sorted(run_id for run_id, shape in shapes.items() if shape not in ("", "sphere"))
+    if ranks > 1 and clumps:
+        shown = ", ".join(clumps[:3]) + (f" and {len(clumps) - 3} more" if len(clumps) > 3 else "")
+        raise SpecError(f"--ranks {ranks}: {len(clumps)} run(s) hold clumps of spheres ({shown}; grain_shape = "
+                        f"{shapes[clumps[0]]!r}), and LIGGGHTS 3.8 runs fix multisphere serially only; run them with "
+                        f"--ranks 1 (several at a time with --jobs), or select the sphere runs with --only")
+
+
 def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: float | None = None,
             retry_failed: bool = False, rerun_done: bool = False, stop: StopRequest | None = None,
             on_start: Callable[[RunState], None] | None = None, on_step: StepCallback | None = None,
@@ -288,6 +299,8 @@ def run_one(layout: CampaignLayout, run_id: str, *, ranks: int = 1, timeout_s: f
     """
     paths = layout.run(run_id)
     missing = _unusable_input(paths)
+    if missing is None and ranks > 1:
+        check_serial({run_id: str(paths.read_run_json().get("si", {}).get("grain_shape", "sphere"))}, ranks)
     if missing is not None and not paths.root.is_dir():
         return RunOutcome(run_id, True, RunState(run_id=run_id, state=FAILED, host=hostname(), cause=MISSING_DECK,
                                                  reason=f"not started: {missing}", finished_at=utc_now()))
