@@ -26,7 +26,8 @@ __all__ = ["OverlapStatistics", "contact_overlaps", "overlap_statistics"]
 
 
 def contact_overlaps(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m: ArrayLike,
-                     slice_width_m: float, floor_z_m: float = 0.0) -> tuple[FloatArray, FloatArray]:
+                     slice_width_m: float, floor_z_m: float = 0.0,
+                     body_id: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
     """The overlap of every grain-grain contact and of every grain on the floor (m).
 
     Parameters
@@ -39,6 +40,9 @@ def contact_overlaps(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m: A
         Period ``L_y`` of the slice along y (m).
     floor_z_m : float
         Height of the floor (m).
+    body_id : array_like, optional
+        The rigid body (clump) each sphere belongs to: spheres of one body overlap by construction, not by contact,
+        and their pairs are left out.
 
     Returns
     -------
@@ -66,6 +70,10 @@ def contact_overlaps(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m: A
     if pairs.size == 0:
         return np.empty(0), floor_overlaps
     i, j = pairs[:, 0], pairs[:, 1]
+    if body_id is not None:
+        body = np.asarray(body_id)
+        other = body[i] != body[j]
+        i, j = i[other], j[other]
     gap = points[i] - points[j]
     gap[:, 1] -= slice_width_m * np.round(gap[:, 1] / slice_width_m)
     overlap = r[i] + r[j] - np.sqrt(np.einsum("ij,ij->i", gap, gap))
@@ -84,7 +92,7 @@ class OverlapStatistics:
 
 
 def overlap_statistics(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m: ArrayLike,
-                       slice_width_m: float, diameter_m: float) -> OverlapStatistics:
+                       slice_width_m: float, diameter_m: float, body_id: ArrayLike | None = None) -> OverlapStatistics:
     """:func:`contact_overlaps` of a frame, grain pairs and floor together, in units of ``diameter_m``.
 
     Parameters
@@ -93,8 +101,10 @@ def overlap_statistics(x_m: ArrayLike, y_m: ArrayLike, z_m: ArrayLike, radius_m:
         As in :func:`contact_overlaps` (m).
     diameter_m : float
         The grain diameter the overlaps are measured in (m), e.g. the mean ``d``.
+    body_id : array_like, optional
+        As in :func:`contact_overlaps`: the clump of each sphere.
     """
-    pairs, floor = contact_overlaps(x_m, y_m, z_m, radius_m, slice_width_m)
+    pairs, floor = contact_overlaps(x_m, y_m, z_m, radius_m, slice_width_m, body_id=body_id)
     every = np.concatenate([pairs, floor]) / diameter_m
     if every.size == 0:
         return OverlapStatistics(0.0, 0.0, 0.0, 0)

@@ -14,8 +14,8 @@ and the layer's mass ``M``. Per run, over the fitted window of the spreading law
 - ``basal_ratio_sliding``: ``sum |F_x| / sum F_z`` over the samples where the layer slides.
 - ``sliding_fraction``: the fraction of the time the layer slides, ``|V| > 0.05 a omega`` (``V`` interpolated
   linearly between samples). ``V`` is the
-  slider's ``v``: the layer's momentum balance ``M dV/dt = F_x + M a omega^2 cos(omega t)`` is the slider's
-  equation of motion with ``F_x`` in place of Coulomb's force. (The contact slip of the grains touching the
+  slider's ``v``: the layer's momentum balance ``M dV/dt = F_x + M a omega^2 cos(omega t)`` (plus ``s M g`` under
+  the tribometer's tilt ``s``) is the slider's equation of motion with ``F_x`` in place of Coulomb's force. (The contact slip of the grains touching the
   floor is not: the base rolls, and its slip is near zero most of the period; notes/issue11-findings.md.)
 - ``slider_sliding_fraction``: the slider's at ``Gamma/mu_eff``, by the same threshold
   (:func:`physics.slider.sliding_fraction`).
@@ -147,7 +147,7 @@ def sampled_cos(step: ArrayLike, start_step: int, every_steps: int, sample_steps
 
 def analyse_basal(t_s: ArrayLike, fx_n: ArrayLike, fz_n: ArrayLike, layer_vx_m_s: ArrayLike, mass_kg: float,
                   amplitude_m: float, frequency_hz: float, window_start_s: float,
-                  pseudo_cos: ArrayLike | None = None, g: float = G) -> BasalResult:
+                  pseudo_cos: ArrayLike | None = None, g: float = G, tilt: float = 0.0) -> BasalResult:
     """The basal friction, sliding fraction and the series checks of one run (module docstring).
 
     Parameters
@@ -166,6 +166,8 @@ def analyse_basal(t_s: ArrayLike, fx_n: ArrayLike, fz_n: ArrayLike, layer_vx_m_s
         ``cos(omega t_s)``.
     g : float
         Gravity (m/s^2).
+    tilt : float
+        A body force ``tilt M g`` along x besides the pseudo-force (the tribometer's; 0 for the droplet).
     """
     t, fx, fz, v = (np.asarray(x, dtype=float) for x in (t_s, fx_n, fz_n, layer_vx_m_s))
     if not (t.shape == fx.shape == fz.shape == v.shape and t.ndim == 1):
@@ -181,7 +183,7 @@ def analyse_basal(t_s: ArrayLike, fx_n: ArrayLike, fz_n: ArrayLike, layer_vx_m_s
         # 2 M a w sin(w h) mean(cos) for the pseudo-force, and about 2 h (F[k-1] + 2 F[k] + F[k+1]) / 4 for F_x
         h = float(np.median(np.diff(t)))
         impulse = mass_kg * (v[2:] - v[:-2]) / (2.0 * h)
-        pseudo = mass_kg * amplitude_m * omega * math.sin(omega * h) / h * cosine[1:-1]
+        pseudo = mass_kg * amplitude_m * omega * math.sin(omega * h) / h * cosine[1:-1] + tilt * mass_kg * g
         floor = (fx[:-2] + 2.0 * fx[1:-1] + fx[2:]) / 4.0
         balance = float(np.sqrt(np.mean((impulse - pseudo - floor) ** 2) / np.mean(fx[1:-1] ** 2)))
     inside = t >= window_start_s
@@ -217,8 +219,10 @@ def time_above(t: FloatArray, v: FloatArray, threshold: float) -> float:
     return float(1.0 - (inside * span).sum() / span.sum())
 
 
-def compare_with_mu_eff(result: BasalResult, mu_eff: float, mu_eff_stderr: float, gamma_: float) -> dict[str, Any]:
-    """The slider's sliding fraction at Gamma/mu_eff, and the flag and reason of the comparison."""
+def compare_with_mu_eff(result: BasalResult, mu_eff: float, mu_eff_stderr: float, gamma_: float,
+                        measured: str = "mu_eff from the spreading") -> dict[str, Any]:
+    """The slider's sliding fraction at Gamma/mu_eff, and the flag and reason of the comparison (``measured`` names
+    where mu_eff came from: the spreading, or the tribometer's drift)."""
     out: dict[str, Any] = {"slider_sliding_fraction": math.nan}
     numbers = (f"floor's friction {result.friction:.3f} +/- {result.friction_stderr:.3f} (work-weighted), "
                f"|F_x|/F_z {result.ratio_sliding:.3f} while sliding, sliding {result.sliding_fraction:.0%} of the "
@@ -241,7 +245,7 @@ def compare_with_mu_eff(result: BasalResult, mu_eff: float, mu_eff_stderr: float
         return out | {"basal_flag": "disagrees",
                       "basal_reason": f"the floor's friction {result.friction:.3f} +/- {result.friction_stderr:.3f} "
                                       f"is {result.friction / mu_eff:.2f} x mu_eff = {mu_eff:.3f} +/- {spread:.3f} "
-                                      f"(more than 3 x their error): mu_eff from the spreading is not the basal "
+                                      f"(more than 3 x their error): {measured} is not the basal "
                                       f"friction here, the paper's slider analogy fails; {slider_text}"}
     return out | {"basal_flag": "ok",
                   "basal_reason": f"the floor's friction {result.friction:.3f} +/- {result.friction_stderr:.3f} "
@@ -262,7 +266,8 @@ def _number(value: Any) -> float:
     return float(value) if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else math.nan
 
 
-def basal_row(paths: RunPaths, si: RunParameters, derived: Mapping[str, Any], row: dict[str, Any]) -> dict[str, Any]:
+def basal_row(paths: RunPaths, si: RunParameters, derived: Mapping[str, Any], row: dict[str, Any],
+              measured: str = "mu_eff from the spreading") -> dict[str, Any]:
     """The basal columns of one run's runs.csv row (:data:`BASAL_COLUMNS`), from its ``basal.txt`` and the
     spreading law's ``row`` (``mu_eff``, ``mu_eff_stderr``, ``transient_end_s``)."""
     empty: dict[str, Any] = {c: math.nan for c in BASAL_COLUMNS}
@@ -282,7 +287,8 @@ def basal_row(paths: RunPaths, si: RunParameters, derived: Mapping[str, Any], ro
     t = sample_times_s(series.step, start, every, sample, dt)
     window = basal_window_start_s(_number(row.get("transient_end_s")), float(t.max()) if t.size else 0.0, 1.0 / f)
     cosine = sampled_cos(series.step, start, every, sample, 2.0 * math.pi * f * dt)
-    result = analyse_basal(t, series.fx_n, series.fz_n, series.layer_vx_m_s, mass, a, f, window, cosine)
+    result = analyse_basal(t, series.fx_n, series.fz_n, series.layer_vx_m_s, mass, a, f, window, cosine,
+                           tilt=si.tilt if si.scene == "tribometer" else 0.0)
     out = empty | {"basal_friction": result.friction, "basal_friction_stderr": result.friction_stderr,
                    "basal_ratio_sliding": result.ratio_sliding, "sliding_fraction": result.sliding_fraction,
                    "basal_fz_over_weight": result.fz_over_weight, "basal_balance_rms": result.balance_rms}
@@ -291,4 +297,4 @@ def basal_row(paths: RunPaths, si: RunParameters, derived: Mapping[str, Any], ro
                       "basal_reason": f"{result.n_periods} whole period(s) of force samples from t = {window:.3g} s: "
                                       f"too few to measure the basal friction; shake longer"}
     mu_eff, mu_err = (_number(row.get(k)) for k in ("mu_eff", "mu_eff_stderr"))
-    return out | compare_with_mu_eff(result, mu_eff, mu_err, float(gamma(a, f)))
+    return out | compare_with_mu_eff(result, mu_eff, mu_err, float(gamma(a, f)), measured)

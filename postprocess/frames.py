@@ -31,6 +31,7 @@ import pandas as pd
 
 from campaign.errors import ReadError
 from campaign.record import RunParameters
+from physics.clumps import volume_equivalent_radius
 from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, grain_volumes_m3, height_profile,
                             volume_moments)
 from physics.measures import fit_parabola, parabola_deviation, shape_deviation, width_from_variance
@@ -38,6 +39,9 @@ from postprocess.dumps import TruncatedFrameWarning, iter_frames
 
 GRAIN_TYPE = 1
 DUMP_COLUMNS = ["type", "x", "z", "radius"]
+#: what a clump run's dumps add: the clump of each sphere, its mass (every sphere carries its whole clump's) and its
+#: share of the clump's volume (fix multisphere's volume weight)
+CLUMP_COLUMNS = ["mol", "mass", "f_volumeweight_ms"]
 #: Frames of the running median that smooths the core packing fraction phi(t).
 PACKING_SMOOTHING_FRAMES = 5
 #: Where phi(t) came from (``packing_source`` in runs.csv), judged on the fitted frames.
@@ -83,6 +87,14 @@ def check_grains(frame_path: Path, step: int, columns: dict[str, np.ndarray], do
             raise DamagedDump(f"{where}: {int(out.sum())} grain(s) outside the simulation box (first: {name} = "
                               f"{values[first]:.6g} m at atom line {first + 1}; the box holds {span}, run.json "
                               f"derived.domain_m); LIGGGHTS drops a grain that leaves it: {again}")
+
+
+def clump_share_radius(grains: pd.DataFrame, density_kg_m3: float) -> np.ndarray:
+    """The radius (m) of a sphere of each clump sphere's share of its clump's volume: its clump's mass (the dump's
+    ``mass``: each sphere carries the whole clump's) times its volume weight over the density. The measures of
+    spheres (:mod:`physics.grains`) then count each clump's volume once, not its spheres' overlapping sum."""
+    share = grains["mass"].to_numpy(dtype=float) * grains["f_volumeweight_ms"].to_numpy(dtype=float) / density_kg_m3
+    return np.asarray(volume_equivalent_radius(share), dtype=float)
 
 
 @dataclass
@@ -135,12 +147,14 @@ def measure_frames(files: list[Path], si: RunParameters, derived: Mapping[str, A
     """
     slice_width, diameter, planned = si.slice_width_m, si.grain_diameter_m, si.packing_fraction
     domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
+    clumps = si.grain_shape != "sphere"
     rows: list[dict[str, float]] = []
     profiles: list[pd.DataFrame] = []
     last: tuple[int, Path] | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncatedFrameWarning)
-        for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
+        columns = DUMP_COLUMNS + CLUMP_COLUMNS * clumps
+        for frame in iter_frames(files, columns, timestep_s=float(derived["timestep_s"]),
                                  time_origin_step=int(derived["shake_start_step"]), every=every):
             if last is not None and frame.timestep <= last[0]:
                 raise DamagedDump(f"dump step {frame.timestep} of {frame.path} comes after step {last[0]} of "
@@ -150,6 +164,8 @@ def measure_frames(files: list[Path], si: RunParameters, derived: Mapping[str, A
             grains = frame.data[frame.data["type"] == GRAIN_TYPE]
             x, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "z", "radius"))
             check_grains(frame.path, frame.timestep, {"x": x, "z": z, "radius": r}, domain, diameter)
+            if clumps:  # each sphere as its share of its clump's volume (the spheres of a clump overlap)
+                r = clump_share_radius(grains, si.grain_density_kg_m3)
             centre, variance, fourth = volume_moments(x, r)
             width = width_from_variance(variance)
             # Binned with the planned packing; rescaled below to each frame's own (h is linear in 1/phi).
@@ -164,7 +180,7 @@ def measure_frames(files: list[Path], si: RunParameters, derived: Mapping[str, A
                 "profile_deviation": parabola_deviation(profile.x_m, profile.h_m, float(width), profile.section_m2,
                                                         centre),
                 "packing_fraction_core": core_packing_fraction(x, z, r, slice_width, diameter),
-                "n_grains": int(x.size)})
+                "n_grains": int(grains["mol"].nunique()) if clumps else int(x.size)})
             profiles.append(pd.DataFrame({"t_s": frame.time_s, "x_m": profile.x_m, "h_m": profile.h_m}))
             if progress is not None:
                 progress(f"frame {len(rows)} (step {frame.timestep})")

@@ -67,15 +67,18 @@ def chosen_frames(files: Sequence[Path], count: int = OVERLAP_FRAMES) -> list[Pa
 
 
 def run_overlaps(files: Sequence[Path], si: RunParameters, count: int = OVERLAP_FRAMES) -> RunOverlaps:
-    """The overlaps of a run from ``count`` of its dump ``files`` (time order) and its parameters."""
+    """The overlaps of a run from ``count`` of its dump ``files`` (time order) and its parameters (clumps: the spheres
+    of one clump overlap by construction, and only contacts between clumps count)."""
     slice_width, diameter = si.slice_width_m, si.grain_diameter_m
+    clumps = si.grain_shape != "sphere"
     stats = []
     with warnings.catch_warnings():  # a cut-short last frame: the spreading analysis has said so already
         warnings.simplefilter("ignore", TruncatedFrameWarning)
-        for frame in iter_frames([str(p) for p in chosen_frames(files, count)], COLUMNS):
+        for frame in iter_frames([str(p) for p in chosen_frames(files, count)], COLUMNS + ["mol"] * clumps):
             grains = frame.data[frame.data["type"] == GRAIN_TYPE]
             x, y, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "y", "z", "radius"))
-            stats.append(overlap_statistics(x, y, z, r, slice_width, diameter))
+            body = grains["mol"].to_numpy() if clumps else None
+            stats.append(overlap_statistics(x, y, z, r, slice_width, diameter, body_id=body))
     if not stats:
         return RunOverlaps(math.nan, math.nan, math.nan, 0)
     return RunOverlaps(max(s.mean_d for s in stats), max(s.p99_d for s in stats), max(s.max_d for s in stats),

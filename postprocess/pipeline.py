@@ -51,6 +51,7 @@ from postprocess.overlaps import run_overlaps
 from postprocess.points import combine_points
 from postprocess.run_reads import RunReads
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
+from postprocess.tribometer import TRIBOMETER_COLUMNS, tribometer_row
 
 #: Bump when the analysis changes, so that every run is processed again.
 ANALYSIS_VERSION = 6
@@ -64,6 +65,7 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
                "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
 RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
+RUN_COLUMNS += [c for c in TRIBOMETER_COLUMNS if c not in RUN_COLUMNS]  # the scene; the tribometer's drift
 
 Progress = Callable[[str], None]
 #: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.planning.parameters.
@@ -297,7 +299,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     files = paths.dump_files()
     options = {"bin_width_d": bin_width_d, "every": every, "transient_tolerance": transient_tolerance,
                "fit_window": fit_window}
-    fingerprint = _fingerprint(paths, files + [paths.basal] * paths.basal.is_file(), options)
+    fingerprint = _fingerprint(paths, files + [p for p in (paths.basal, paths.drift) if p.is_file()], options)
     summary_path = results.summary
     if not force and summary_path.is_file():
         try:
@@ -308,6 +310,8 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
             return old["row"], False
     record = check_run_record((reads or RunReads(layout)).record(run_id), paths.run_json)
     si, derived = record.parameters, record.derived
+    if si.scene == "tribometer":
+        return _process_tribometer(run_id, paths, si, derived, summary_path, fingerprint), True
     try:
         table = measure_frames(files, si, derived, bin_width_d, every, progress)
     except ReadError as exc:
@@ -318,6 +322,7 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
         raise SpecError(str(exc)) from exc
     result, frames = analyse_run(table, si, transient_tolerance, fit_window)
     row = run_row(run_id, si, table, result, frames)
+    row.update(scene=si.scene, grain_shape=si.grain_shape)
     overlaps = run_overlaps(files, si)
     row.update(overlap_p99_d=overlaps.p99_d, overlap_max_d=overlaps.max_d)
     if overlaps.soft:
@@ -334,6 +339,21 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
                     "analysis_version": ANALYSIS_VERSION})
     atomic.write_json(summary_path, jsonable({"row": row, "details": details, "fingerprint": fingerprint}))
     return jsonable(row), True
+
+
+def _process_tribometer(run_id: str, paths: RunPaths, si: RunParameters, derived: Mapping[str, Any],
+                        summary_path: Path, fingerprint: str) -> dict[str, Any]:
+    """A tribometer run's row (:func:`postprocess.tribometer.tribometer_row`), or one flagged ``read_error``."""
+    try:
+        row = _failed_row(run_id, si, "ok", "") | tribometer_row(paths, si, derived)
+    except ReadError as exc:
+        row = _failed_row(run_id, si, "read_error", str(exc)) | {"scene": si.scene}
+    row.update(run_id=run_id, seed=si.seed, gamma=float(gamma(si.amplitude_m, si.frequency_hz)),
+               inertial_number=float(inertial_number(si.amplitude_m, si.frequency_hz, si.grain_diameter_m)),
+               grain_diameter_m=si.grain_diameter_m)
+    atomic.write_json(summary_path, jsonable({"row": row, "details": {"analysis_version": ANALYSIS_VERSION},
+                                              "fingerprint": fingerprint}))
+    return jsonable(row)
 
 
 @dataclass

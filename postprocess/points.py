@@ -12,7 +12,10 @@ of one measurement. Per point (columns of :data:`POINT_COLUMNS`):
   bars, and ``scatter_ratio = mu_eff_sd / mu_eff_stderr_rms``: about 1 when the per-run bars are
   honest (with ``n`` replicates the sample sd alone fluctuates by about ``1/sqrt(2 (n - 1))``);
 * ``w3_slope_mean``, ``w3_slope_sd``, ``mu_drift_mean``; the systematic shifts averaged
-  (``mu_sys_*_mean``: they do not average out between replicates, so the mean is their estimate).
+  (``mu_sys_*_mean``: they do not average out between replicates, so the mean is their estimate);
+* the floor's friction ``basal_friction_mean`` and ``basal_friction_sd`` (both scenes); for tribometer points the
+  drift ``drift_mean_m_s``, ``drift_sd_m_s``, the rms of the runs' per-period errors of mu ``mu_stat_stderr_rms``
+  and ``height_mean_m``, the layer's measured height (twice its centre of mass's height) over the kept periods.
 
 The point's parameters are the run's (:class:`campaign.record.RunParameters`, run.json's ``si`` block):
 ``amplitude_m``, ``frequency_hz``, ``planned_section_m2`` and ``gamma``, then every other parameter that
@@ -37,7 +40,9 @@ from postprocess.spreading import USABLE_FLAGS
 POINT_PARAMETERS = tuple(p.si_name for p in PARAMETERS if p.in_run_id and p.key != "seed")
 SUMMARY_COLUMNS = ["n_runs", "n", "seeds", "flags", "mu_eff_mean", "mu_eff_sd", "mu_eff_sem", "mu_eff_stderr_mean",
                    "mu_eff_stderr_rms", "scatter_ratio", "w3_slope_mean", "w3_slope_sd", "mu_drift_mean",
-                   "mu_sys_section_mean", "mu_sys_width_mean", "mu_sys_start_mean", "run_ids"]
+                   "mu_sys_section_mean", "mu_sys_width_mean", "mu_sys_start_mean", "basal_friction_mean",
+                   "basal_friction_sd", "drift_mean_m_s", "drift_sd_m_s", "mu_stat_stderr_rms", "height_mean_m",
+                   "run_ids"]
 #: Leading columns; the point's parameters follow them, then :data:`SUMMARY_COLUMNS`.
 POINT_COLUMNS = ["point_id", "amplitude_m", "frequency_hz", "planned_section_m2", "gamma"]
 
@@ -61,6 +66,18 @@ def _mean(values: pd.Series) -> float:
     finite = values.to_numpy(dtype=float)
     finite = finite[np.isfinite(finite)]
     return float(finite.mean()) if finite.size else math.nan
+
+
+def _finite(values: pd.Series | None) -> np.ndarray:
+    """The finite values of a column (none when the table lacks it)."""
+    if values is None:
+        return np.empty(0)
+    array = pd.to_numeric(values, errors="coerce").to_numpy(dtype=float)
+    return array[np.isfinite(array)]
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
 
 def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, RunParameters]) -> pd.DataFrame:
@@ -93,8 +110,10 @@ def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, RunParameters]) -
         rms_bar = float(np.sqrt(np.mean(bars**2))) if bars.size else math.nan
         seeds = [str(si_by_run[r].seed) for r in part["run_id"]]
         flags = part["flag"].value_counts()
+        tribometer = params.get("scene") == "tribometer"
         row = {"point_id": point_id(key), "amplitude_m": params.get("amplitude_m"),
-               "frequency_hz": params.get("frequency_hz"), "planned_section_m2": params.get("section_m2"),
+               "frequency_hz": params.get("frequency_hz"),
+               "planned_section_m2": math.nan if tribometer else params.get("section_m2"),
                "gamma": _mean(part["gamma"])}
         row.update({name: params.get(name) for name in varying})
         row.update({
@@ -110,6 +129,12 @@ def combine_points(runs: pd.DataFrame, si_by_run: Mapping[str, RunParameters]) -
             "mu_sys_section_mean": _mean(usable.get("mu_sys_section", pd.Series(dtype=float))),
             "mu_sys_width_mean": _mean(usable.get("mu_sys_width", pd.Series(dtype=float))),
             "mu_sys_start_mean": _mean(usable.get("mu_sys_start", pd.Series(dtype=float))),
+            "basal_friction_mean": _mean(usable.get("basal_friction", pd.Series(dtype=float))),
+            "basal_friction_sd": _sd(_finite(usable.get("basal_friction"))),
+            "drift_mean_m_s": _mean(usable.get("drift_m_s", pd.Series(dtype=float))),
+            "drift_sd_m_s": _sd(_finite(usable.get("drift_m_s"))),
+            "mu_stat_stderr_rms": _rms(_finite(usable.get("mu_stat_stderr"))),
+            "height_mean_m": _mean(usable.get("height_kept_m", pd.Series(dtype=float))),
             "run_ids": " ".join(part["run_id"])})
         rows.append(row)
     return pd.DataFrame(rows, columns=POINT_COLUMNS + varying + SUMMARY_COLUMNS)
