@@ -152,8 +152,9 @@ class BlockedMean:
 
     @property
     def error(self) -> float:
-        """The larger of the two errors."""
-        return float(np.nanmax([self.stderr, self.stderr_naive]))
+        """The larger of the two errors (NaN when neither is known)."""
+        known = [e for e in (self.stderr, self.stderr_naive) if math.isfinite(e)]
+        return max(known) if known else math.nan
 
 
 def blocked_mean(values: ArrayLike, blocks: int = BLOCKS) -> BlockedMean:
