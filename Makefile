@@ -24,7 +24,8 @@ help:
 	@echo "make test   - install what is missing, run the test suite"
 	@echo "make bench  - the benchmarks in bench/ (each prints ratios against a baseline run beside it);"
 	@echo "              bench/ratios.py first: planning 10,000 runs, reading dumps, postprocessing and the"
-	@echo "              continuum model against LIGGGHTS"
+	@echo "              continuum model against LIGGGHTS; bench/tribometer.py: CPU per mu point, tribometer"
+	@echo "              against droplet"
 
 deps: debs venv
 
@@ -68,6 +69,7 @@ bench: deps
 	$(BIN)/python bench/dump_read.py --gzip
 	$(BIN)/python bench/dump_read.py --vtk
 	$(BIN)/python bench/run_overhead.py
+	$(BIN)/python bench/tribometer.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info

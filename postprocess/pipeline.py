@@ -54,7 +54,7 @@ from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_
 from postprocess.tribometer import TRIBOMETER_COLUMNS, tribometer_row
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 6
+ANALYSIS_VERSION = 7
 #: The columns of results/runs.csv, in order (docs/results.md says what each means).
 RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
                "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",

@@ -6,7 +6,8 @@ the ParaView series, the Parquet h(x, t) and the 3D snapshots (:mod:`postprocess
 :mod:`postprocess.snapshots`; the snapshots can be skipped), then the page (:func:`report_html`):
 
 1. summary; 2. the friction law (table, the levels tried, the noise model); 3. DEM against the paper
-(:mod:`postprocess.comparison`); 4. the runs with their flags; 5. the points (replicates combined:
+(:mod:`postprocess.comparison`); the tribometer's runs, where the campaign has any (:mod:`postprocess.tribometer_report`:
+its mu(H) with Eq. (9), the droplet's mu_eff beside it); 4. the runs with their flags; 5. the points (replicates combined:
 ``results/points.csv`` when the pipeline wrote it, else combined here from runs.csv and the
 manifest); 6. the figures; 7. the 3D snapshots and the ParaView series; 8. the core-hours spent;
 9. provenance. Images are linked relatively (``figures/fig2c.png``), so the folder can be moved or
@@ -40,6 +41,7 @@ from postprocess.law.campaign_law import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
 from postprocess.pipeline import read_run_record
 from postprocess.spreading import USABLE_FLAGS
+from postprocess.tribometer_report import droplet_rows, tribometer_section, write_tribometer_figure
 
 Progress = Callable[[str], None]
 LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "polars", "meshio", "pyvista")
@@ -205,10 +207,12 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
         say(f"{layout.report} is up to date (runs and options unchanged)")
         return layout.report
     table = pd.read_csv(layout.results_table)
-    result = campaign_law(layout, table)
+    droplet = droplet_rows(table)  # the tribometer's runs have no spreading: their own section below
+    result = campaign_law(layout, droplet)
     document = write_law(layout, result)
     say(f"wrote {layout.friction_law} (level: {document['level']})")
-    figures = draw_figures(layout, table, result)
+    figures = draw_figures(layout, droplet, result)
+    tribometer_figure = write_tribometer_figure(layout.figures_dir, table)
     say(f"wrote {len(figures)} figures to {layout.figures_dir}")
     artifacts = []
     for run_id, flag in zip(table["run_id"], table["flag"]):
@@ -218,9 +222,10 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
     spec = layout.spec.read_text(encoding="utf-8") if layout.spec.is_file() else ""
     first = _first_run_record(layout)
     contact = first.parameters.tray_friction if first is not None else None
-    page = report_html(layout, table, document, compare(table, document, contact), points, points_source,
+    page = report_html(layout, table, document, compare(droplet, document, contact), points, points_source,
                        {k: [_relative(p, layout) for p in v] for k, v in figures.items()}, artifacts,
-                       core_hours(layout), provenance(layout, first), spec)
+                       core_hours(layout), provenance(layout, first), spec,
+                       tribometer=tribometer_section(table, [_relative(p, layout) for p in tribometer_figure]))
     atomic.write_text(layout.report, page)
     atomic.write_text(stamp, fingerprint)
     return layout.report
@@ -348,8 +353,8 @@ window.addEventListener("load", function () {
 
 def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str, Any], findings, points: pd.DataFrame,
                 points_source: str, figures: dict[str, list[str]], artifacts: list[RunArtifacts],
-                hours: tuple[float, float, float, int], prov: dict[str, str], spec: str) -> str:
-    """The page (see the module docstring)."""
+                hours: tuple[float, float, float, int], prov: dict[str, str], spec: str, tribometer: str = "") -> str:
+    """The page (see the module docstring); ``tribometer``: the tribometer's section, when the campaign ran it."""
     n_ok = int(table["flag"].isin(USABLE_FLAGS).sum())
     flags = ", ".join(f"{k}: {v}" for k, v in table["flag"].value_counts().items())
     core, cpu, wall, counted = hours
@@ -357,7 +362,8 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                f"{len(table)} processed, {n_ok} with a mu_eff ({_e(flags)}). Friction law: level <b>{_e(document['level'])}"
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
     sections = [("Summary", summary), ("Friction law", _law_section(document)),
-                ("DEM against the paper", _comparison_section(findings)), ("Runs", _runs_section(table)),
+                ("DEM against the paper", _comparison_section(findings)),
+                *([("Tribometer", tribometer)] if tribometer else []), ("Runs", _runs_section(table)),
                 ("Points (replicates combined)", _points_section(points, points_source)),
                 ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
                 ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "

@@ -11,7 +11,8 @@ Three kinds:
 
 ``mu_error`` of a rung is measured against the most faithful rung of its knob (:attr:`Knob.faithful`):
 the stiffest grains, the shortest timestep, the widest slice, the most sizes and frames, the longest
-shaking and settling, the lab frame (the experiment moves the tray); the finest bins, the strictest
+shaking and settling, the lab frame (the experiment moves the tray), the tribometer's longest box and smallest
+tilt, the 4-sphere clump; the finest bins, the strictest
 transient cut, the whole fit window; the DEM over the continuum model.
 """
 from __future__ import annotations
@@ -65,6 +66,11 @@ KNOBS: dict[str, Knob] = {k.name: k for k in (
     Knob("shake_s", DEM, HIGH, "longer shaking fits the W^3 law over more of it", "s"),
     Knob("settle_s", DEM, HIGH, "longer settling leaves a bed nearer rest", "s"),
     Knob("frame", DEM, "lab", "the experiment moves the tray (lab frame)"),
+    Knob("tribometer_length_d", DEM, HIGH, "a longer periodic box holds more of the layer's structure", "d"),
+    Knob("tribometer_settle_periods", DEM, HIGH, "longer settling leaves the poured layer nearer rest", "periods"),
+    Knob("tribometer_shake_periods", DEM, HIGH, "longer shaking averages the drift over more periods", "periods"),
+    Knob("tilt", DEM, LOW, "a smaller tilt keeps the drift nearer the linear response the inversion assumes"),
+    Knob("grain_shape", DEM, "clump4", "more spheres per clump come nearer an angular grain"),
     Knob("bin_width_d", ANALYSIS, LOW, "finer bins resolve the profile better", "d"),
     Knob("transient_tolerance", ANALYSIS, LOW, "a stricter cut leaves the transient out more surely"),
     Knob("fit_window", ANALYSIS, HIGH, "the whole window after the transient uses every frame"),

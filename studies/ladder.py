@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,13 @@ from studies.knobs import DEM, KNOBS, parse_knob
 DEFAULT_TOLERANCE = 0.05
 DEFAULT_REPLICATES = 3
 POINT_KEYS = ("amplitude_mm", "frequency_hz", "section_mm2")
+#: a tribometer spec's point: its layer height in grain diameters instead of the section
+TRIBOMETER_POINT_KEYS = ("amplitude_mm", "frequency_hz", "layer_height_d")
+
+
+def point_keys(scene: str) -> tuple[str, str, str]:
+    """The spec keys of ``--point``'s three numbers in a spec of ``scene``."""
+    return TRIBOMETER_POINT_KEYS if scene == "tribometer" else POINT_KEYS
 
 
 @dataclass(frozen=True)
@@ -53,17 +60,21 @@ class LadderRequest:
     beyond_limits: bool = False
     mu_continuum: float = DEFAULT_MU
     tolerance: float = DEFAULT_TOLERANCE
+    #: the spec's scene: a tribometer's point is (a, f, H), its third number the layer height in d
+    scene: str = "droplet"
 
     def record(self) -> dict[str, Any]:
         """``DIR/ladder.json``."""
-        return {"point": dict(zip(POINT_KEYS, self.point)), "replicates": self.replicates,
+        return {"point": dict(zip(point_keys(self.scene), self.point)), "replicates": self.replicates,
                 "dem_knobs": self.dem_knobs, "analysis_knobs": self.analysis_knobs,
                 "beyond_limits": self.beyond_limits, "mu_continuum": self.mu_continuum, "tolerance": self.tolerance}
 
     @classmethod
     def from_record(cls, record: dict[str, Any]) -> "LadderRequest":
         point = record["point"]
-        return cls(point=tuple(float(point[k]) for k in POINT_KEYS),  # type: ignore[arg-type]
+        scene = "tribometer" if "layer_height_d" in point else "droplet"
+        return cls(point=tuple(float(point[k]) for k in point_keys(scene)),  # type: ignore[arg-type]
+                   scene=scene,
                    dem_knobs=dict(record.get("dem_knobs", {})), analysis_knobs=dict(record.get("analysis_knobs", {})),
                    replicates=int(record["replicates"]), beyond_limits=bool(record.get("beyond_limits", False)),
                    mu_continuum=float(record.get("mu_continuum", DEFAULT_MU)),
@@ -71,11 +82,13 @@ class LadderRequest:
 
 
 def parse_point(text: str) -> tuple[float, float, float]:
-    """``A_MM,F_HZ,S_MM2`` (``--point``) into floats, each checked against its spec range."""
+    """``A_MM,F_HZ,S_MM2`` (``--point``) into floats, each checked against its spec range (a tribometer spec's third
+    number is its layer height in d, checked against layer_height_d's range when the spec is read)."""
     words = [w.strip() for w in text.split(",")]
     if len(words) != 3:
         raise SpecError(f"--point {text!r} must be three numbers A_MM,F_HZ,S_MM2 (amplitude in mm, frequency in Hz, "
-                        f"section in mm2), e.g. --point 0.39,28,24")
+                        f"section in mm2; for a tribometer spec A_MM,F_HZ,H_D, the layer height in d), e.g. --point "
+                        f"0.39,28,24")
     values = []
     for key, word in zip(POINT_KEYS, words):
         try:
@@ -117,17 +130,18 @@ def ladder_document(spec_doc: dict[str, Any], request: LadderRequest, source: st
     the DEM knobs as its ``[ladder]`` table. Raises :class:`SpecError` for a grid that is not one point."""
     doc = {k: v for k, v in spec_doc.items() if k not in ("grid", "ladder")}
     grid = spec_doc.get("grid") if isinstance(spec_doc.get("grid"), dict) else {}
+    keys = point_keys(str(doc.get("scene", "droplet")))
     for key, values in grid.items():
-        if key in POINT_KEYS or key == "seed":
+        if key in keys or key == "seed":
             continue
         many = isinstance(values, list) and len(values) > 1
         if many:
             raise SpecError(f"{source}: grid.{key} has {len(values)} values; a ladder is one driving point: give "
                             f"{key} one value, or vary it as a rung with --knob {key}=...")
         doc[key] = values[0] if isinstance(values, list) else values
-    for key in (*POINT_KEYS, "seed"):
+    for key in (*keys, "seed"):
         doc.pop(key, None)
-    doc["grid"] = {**dict(zip(POINT_KEYS, ([v] for v in request.point))), "seed": list(range(request.replicates))}
+    doc["grid"] = {**dict(zip(keys, ([v] for v in request.point))), "seed": list(range(request.replicates))}
     if request.dem_knobs:
         ladder: dict[str, Any] = {k: list(v) for k, v in request.dem_knobs.items()}
         if request.beyond_limits:
@@ -149,6 +163,7 @@ def plan_ladder(spec_path: Path, request: LadderRequest, out_dir: Path) -> PlanS
                           str(spec_path))
     spec = parse_spec(doc, source=f"{spec_path} (as a ladder)")  # the knobs' study limits, before any file
     check_bin_widths(request, spec.fixed)
+    request = replace(request, scene=str(spec.fixed.get("scene", "droplet")))
     summary = plan_spec(spec, out_dir, source=f"{spec_path} (as a ladder)")
     layout = CampaignLayout(out_dir)
     record = json.dumps(request.record(), indent=2) + "\n"  # knobs in the order given

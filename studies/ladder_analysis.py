@@ -171,8 +171,9 @@ def analyse_ladder(layout: CampaignLayout, progress: Progress | None = None, tol
                                    _read_csv(layout.results_table_for(variant)), base_cost, base_note,
                                    _failures(reads, base_ids)))
         rows += knob_rows(rungs, KNOBS[knob].fidelity_order([r.value for r in rungs]), tolerance)
-    continuum = _continuum(reads, base_ids, request)
-    rows += knob_rows([continuum, base], KNOBS[MODEL_KNOB].fidelity_order([CONTINUUM, DEM_MODEL]), tolerance)
+    if spec.fixed.get("scene", "droplet") != "tribometer":  # the continuum model has no drift: no tribometer rung
+        continuum = _continuum(reads, base_ids, request)
+        rows += knob_rows([continuum, base], KNOBS[MODEL_KNOB].fidelity_order([CONTINUUM, DEM_MODEL]), tolerance)
     table = ladder_table(rows)
     atomic.write_text(layout.ladder_table, table.to_csv(index=False, float_format="%.6g"))
     charts = plot_ladder(table, layout.ladder_chart(""), tolerance=tolerance, title=_title(request, spec),
@@ -192,7 +193,8 @@ def preset_defaults(preset: str, knobs: list[str]) -> dict[str, object]:
 
 def _title(request: LadderRequest, spec: Spec) -> str:
     a, f, s = request.point
-    return (f"a = {a:g} mm, f = {f:g} Hz, S = {s:g} mm$^2$ ({spec.preset} scene), {request.replicates} seed "
+    layer = f"tribometer, H = {s:g} d" if request.scene == "tribometer" else f"S = {s:g} mm$^2$"
+    return (f"a = {a:g} mm, f = {f:g} Hz, {layer} ({spec.preset} scene), {request.replicates} seed "
             f"replicates per rung")
 
 

@@ -17,11 +17,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "each rung one knob changed, seed replicates on every rung; the continuum model "
                                    "is the cheapest rung. Writes DIR/ladder.csv and DIR/ladder.png.")
     p.add_argument("spec", type=Path, help="the base spec: its scalars are the base rung")
-    p.add_argument("--point", required=True, metavar="A_MM,F_HZ,S_MM2", help="the driving point, e.g. 0.39,28,24")
+    p.add_argument("--point", required=True, metavar="A_MM,F_HZ,S_MM2",
+                   help="the driving point, e.g. 0.39,28,24 (a tribometer spec: A_MM,F_HZ,H_D, the layer height in d)")
     p.add_argument("--knob", action="append", default=[], metavar="NAME=v1,v2,...",
                    help="a knob and its rung values, repeatable (spec keys youngs_modulus_pa, "
                         "timestep_rayleigh_fraction, slice_width_d, size_bins, frames_per_period, shake_s, settle_s, "
-                        "frame; analysis options bin_width_d, transient_tolerance, fit_window)")
+                        "frame, grain_shape; the tribometer's tribometer_length_d, tribometer_settle_periods, "
+                        "tribometer_shake_periods, tilt; analysis options bin_width_d, transient_tolerance, "
+                        "fit_window)")
     p.add_argument("--replicates", type=int, default=3, help="seed replicates per rung (default 3)")
     p.add_argument("--out", type=Path, required=True, help="the ladder's campaign folder")
     p.add_argument("--plan-only", action="store_true",
