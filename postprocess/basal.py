@@ -15,7 +15,8 @@ and the layer's mass ``M``. Per run, over the fitted window of the spreading law
 - ``sliding_fraction``: the fraction of the time the layer slides, ``|V| > 0.05 a omega`` (``V`` interpolated
   linearly between samples). ``V`` is the
   slider's ``v``: the layer's momentum balance ``M dV/dt = F_x + M a omega^2 cos(omega t)`` (plus ``s M g`` under
-  the tribometer's tilt ``s``) is the slider's equation of motion with ``F_x`` in place of Coulomb's force. (The contact slip of the grains touching the
+  the tribometer's tilt ``s``) is the slider's equation of motion with ``F_x`` in place of Coulomb's force. (The
+  contact slip of the grains touching the
   floor is not: the base rolls, and its slip is near zero most of the period; notes/issue11-findings.md.)
 - ``slider_sliding_fraction``: the slider's at ``Gamma/mu_eff``, by the same threshold
   (:func:`physics.slider.sliding_fraction`).

@@ -6,8 +6,9 @@ the ParaView series, the Parquet h(x, t) and the 3D snapshots (:mod:`postprocess
 :mod:`postprocess.snapshots`; the snapshots can be skipped), then the page (:func:`report_html`):
 
 1. summary; 2. the friction law (table, the levels tried, the noise model); 3. DEM against the paper
-(:mod:`postprocess.comparison`); the tribometer's runs, where the campaign has any (:mod:`postprocess.tribometer_report`:
-its mu(H) with Eq. (9), the droplet's mu_eff beside it); 4. the runs with their flags; 5. the points (replicates combined:
+(:mod:`postprocess.comparison`); the tribometer's runs, where the campaign has any
+(:mod:`postprocess.tribometer_report`: its mu(H) with Eq. (9), the droplet's mu_eff beside it); 4. the runs with
+their flags; 5. the points (replicates combined:
 ``results/points.csv`` when the pipeline wrote it, else combined here from runs.csv and the
 manifest); 6. the figures; 7. the 3D snapshots and the ParaView series; 8. the core-hours spent;
 9. provenance. Images are linked relatively (``figures/fig2c.png``), so the folder can be moved or
@@ -363,7 +364,8 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
     sections = [("Summary", summary), ("Friction law", _law_section(document)),
                 ("DEM against the paper", _comparison_section(findings)),
-                *([("Tribometer", tribometer)] if tribometer else []), ("Runs", _runs_section(table)),
+                *([("Tribometer", tribometer)] if tribometer else []),
+                ("Runs", _runs_section(table)),
                 ("Points (replicates combined)", _points_section(points, points_source)),
                 ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
                 ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "

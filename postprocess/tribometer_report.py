@@ -147,12 +147,13 @@ def tribometer_section(table: pd.DataFrame, figure: list[str]) -> str:
     table_html = (f"<table><thead><tr>{''.join(f'<th>{html.escape(h)}</th>' for h in head)}</tr></thead>"
                   f"<tbody>{body}</tbody></table>")
     picture = (f"<figure id=\"{FIGURE}\"><img src=\"{html.escape(figure[0])}\" alt=\"{FIGURE}\"><figcaption>mu from "
-               f"the tribometer's drift against the layer's height, with Eq. (9) (mu_inf fitted, the paper's mu_0 and N) "
-               f"and the paper's Eq. (9) dashed; the droplet's mu_eff at its mean height (open squares). "
+               f"the tribometer's drift against the layer's height, with Eq. (9) (mu_inf fitted, the paper's mu_0 "
+               f"and N) and the paper's Eq. (9) dashed; the droplet's mu_eff at its mean height (open squares). "
                f"<a href=\"{html.escape(figure[1])}\">SVG</a></figcaption></figure>") if figure else ""
     return (f"<p>{len(runs)} tribometer runs ({html.escape(flags)}): mu from the drift of a tilted periodic layer, "
             f"v = a ω β(Γ/μ) s/μ, beside the floor's friction μ_b from the floor's force. The two are different "
-            f"quantities: μ is the layer's response, μ_b the floor's force over the weight.</p>" + table_html + picture)
+            f"quantities: μ is the layer's response, μ_b the floor's force over the weight.</p>"
+            + table_html + picture)
 
 
 __all__ = ["FIGURE", "droplet_points", "droplet_rows", "height_series", "tribometer_points", "tribometer_section",

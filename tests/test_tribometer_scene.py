@@ -157,7 +157,7 @@ def test_one_fix_gravity_carries_gravity_the_tilt_and_the_shaking():
     decks = golden_decks()
     for name, deck in decks.items():
         gravity = [line for line in deck.splitlines() if line.startswith("fix") and " gravity " in line]
-        assert len(gravity) == 1, (name, gravity)  # fix multisphere accepts one; the tribometer uses one for spheres too
+        assert len(gravity) == 1, (name, gravity)  # fix multisphere accepts one; the tribometer's spheres use one too
     tribo = decks["tribometer.liggghts"]
     assert "boundary p p fm" in tribo and "fix box_lo" not in tribo and "unfix box" not in tribo
     assert "variable tribo_gx equal (step>=" in tribo and "(0.05+1.23047104656*cos(" in tribo

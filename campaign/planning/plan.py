@@ -303,7 +303,8 @@ def print_plan_summary(summary: PlanSummary, out: TextIO | None = None, err: Tex
     print(header, file=out)
     for run in summary.runs[:max_rows]:
         s = run.scene
-        print(f"{run.run_id:<52} {s.gamma:6.3f} {s.inertial_number:6.2f} {s.n_particles:8d} {s.n_steps:10d} "
+        grains = s.n_grains or s.n_particles  # a clump counts once
+        print(f"{run.run_id:<52} {s.gamma:6.3f} {s.inertial_number:6.2f} {grains:8d} {s.n_steps:10d} "
               f"{s.est_core_seconds / 3600:8.3f}", file=out)
     totals = summary.totals
     if totals.runs > min(max_rows, len(summary.runs)):

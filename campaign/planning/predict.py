@@ -279,7 +279,8 @@ def predict_campaign(campaign_dir: Path, mu: float | None = None,
     :func:`campaign.planning.assumed_friction.expected_friction`.
     Raises :class:`~campaign.errors.SpecError` for a ``mu`` outside ``[MU_MIN, MU_MAX]`` or a ``budget_s``
     that is not positive, and :class:`~campaign.errors.LayoutError` if the folder is not a planned campaign,
-    before anything is computed. A run over the time budget, or whose run.json is damaged, is skipped
+    before anything is computed. A run over the time budget, whose run.json is damaged, or of the tribometer scene
+(whose periodic layer does not spread) is skipped
     (:attr:`RunPrediction.skipped` says why; its row in prediction.csv too) and the others are predicted.
     """
     if mu is not None and not (isinstance(mu, (int, float)) and math.isfinite(mu) and MU_MIN <= mu <= MU_MAX):
@@ -295,6 +296,11 @@ def predict_campaign(campaign_dir: Path, mu: float | None = None,
     for run_id in layout.run_ids():
         try:
             si = _recorded(RunRecord.read(layout.run(run_id)))
+            if si.scene == "tribometer":  # a periodic layer does not spread: there is nothing to predict
+                predictions.append(RunPrediction.not_predicted(
+                    run_id, math.nan if mu is None else mu, "a tribometer run: its periodic layer drifts under the "
+                    "tilt and does not spread; the continuum model of the droplet has nothing to predict"))
+                continue
             if mu is not None:
                 friction = ExpectedFriction(float(mu), "--mu on the command line")
             else:

@@ -77,7 +77,8 @@ def check_tilt(si: RunParameters, gamma: float, friction: ExpectedFriction, choi
         return
     if s > LINEAR_TILT_OVER_MU * mu:
         warnings.append(f"tilt = {s:g} is {s / mu:.2f} of {friction.describe()}, above the measured linear range "
-                        f"(s/mu <= {LINEAR_TILT_OVER_MU:g}: mu from the drift read 10% low at s/mu = 0.27; docs/scene.md); "
+                        f"(s/mu <= {LINEAR_TILT_OVER_MU:g}: mu from the drift read 10% low at s/mu = 0.27; "
+                        f"docs/scene.md); "
                         f"lower the tilt (0.05 is the working value)")
     if gamma <= mu:
         warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= {friction.describe()}: the slider model predicts no drift "

@@ -19,7 +19,8 @@ from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 from campaign.running.progress import CampaignSnapshot, PlainReporter, Reporter
 from campaign.running.runner import (POLL_S, RunOutcome, StopRequest, check_programs, check_run_options, check_serial,
-                             default_jobs, edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt, stop_on_signals)
+                                     default_jobs, edited_ok, kept_finished, run_one, select_run_ids, settle_rebuilt,
+                                     stop_on_signals)
 from campaign.running.state import DAMAGED, DONE, EDITED_DECK, FAILED, RunState
 from campaign.running.hosts import hostname, utc_now
 from campaign.running.recovery import read_state
