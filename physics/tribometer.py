@@ -35,7 +35,8 @@ from physics.errors import DomainError
 FloatArray = NDArray[np.float64]
 
 __all__ = ["BlockedMean", "DriftChange", "blocked_mean", "drift_change", "drift_from_mu", "dmu_ddrift",
-           "mu_from_drift", "period_means", "slider_nonlinearity", "transient_end_period"]
+           "droplet_mu_with_stress_ratio", "mu_from_drift", "period_means", "slider_nonlinearity",
+           "stress_ratio_between", "transient_end_period"]
 
 #: Contiguous blocks the periods after the transient are cut into for the drift's error (batch means).
 BLOCKS = 4
@@ -119,6 +120,42 @@ def slider_nonlinearity(gamma_: float, mu: float, tilt: float) -> float:
     exact = slider.mean_sliding_velocity(gamma_, mu, tilt)
     linear = float(theory.beta(gamma_ / mu)) * tilt / mu
     return exact / linear - 1.0
+
+
+def _p(gamma_over_mu: ArrayLike) -> FloatArray:
+    q = np.asarray(gamma_over_mu, dtype=float)
+    return q * theory.beta(q)
+
+
+def droplet_mu_with_stress_ratio(mu: float, gamma_: float, stress_ratio: float) -> float:
+    """The mu_eff the droplet's inversion of Eq. (8) reads for a layer of friction ``mu`` whose horizontal stress is
+    ``stress_ratio`` = K = sigma_xx/sigma_zz times the isotropic one.
+
+    Eq. (8) assumes an isotropic pressure: the push on a column is ``-g h_x`` per unit mass. With ``sigma_xx =
+    K sigma_zz`` it is ``K`` times that, and the flux, linear in the push (:func:`drift_from_mu`), ``K`` times the
+    isotropic one: ``P(Gamma/mu_eff) = K P(Gamma/mu)`` with ``P(q) = q beta(q)``. K < 1 reads a larger mu_eff; NaN
+    where the layer would not spread (``mu >= Gamma``).
+    """
+    if not (0 < stress_ratio and 0 < mu < gamma_):
+        return math.nan
+    return gamma_ / _q_from_p(stress_ratio * float(_p(gamma_ / mu)))
+
+
+def _q_from_p(p: float) -> float:
+    """Gamma/mu of ``P = q beta(q)`` (the closed-form inverse of :mod:`physics.theory`, through Eq. (8))."""
+    # mu_from_slope(slope, S, f, a) = Gamma / q(P) with P = slope / (18 g S / (pi f)); a unit S and f, and the a
+    # that makes Gamma = 1, give q(P) itself
+    a = 9.81 / (2.0 * math.pi) ** 2  # Gamma = a w^2 / g = 1 at f = 1 Hz
+    return 1.0 / float(theory.mu_from_slope(p * _unit_slope_scale(1.0, 9.81), 1.0, 1.0, a, 9.81))
+
+
+def stress_ratio_between(mu_eff: float, mu: float, gamma_: float) -> float:
+    """The stress ratio K for which a layer of friction ``mu`` spreads as Eq. (8) with ``mu_eff`` says:
+    ``K = P(Gamma/mu_eff) / P(Gamma/mu)`` (:func:`droplet_mu_with_stress_ratio` inverted); NaN unless both are
+    below Gamma."""
+    if not (0 < mu < gamma_ and 0 < mu_eff < gamma_):
+        return math.nan
+    return float(_p(gamma_ / mu_eff) / _p(gamma_ / mu))
 
 
 def period_means(t_s: ArrayLike, values: ArrayLike, period_s: float, start_s: float = 0.0) -> FloatArray:

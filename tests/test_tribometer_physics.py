@@ -113,3 +113,16 @@ def test_a_clump_has_the_volume_of_its_grain():
         assert ratio == pytest.approx(expected, abs=2e-4)
         assert clumps.union_volume(n) * ratio ** 3 == pytest.approx(math.pi / 6)
     assert float(clumps.volume_equivalent_radius(4 / 3 * math.pi * 2.0 ** 3)) == pytest.approx(2.0)
+
+
+def test_a_stress_ratio_below_one_reads_a_larger_mu_eff():
+    """Eq. (8) assumes sigma_xx = sigma_zz: K times the push spreads as P(Gamma/mu_eff) = K P(Gamma/mu)."""
+    from physics.tribometer import droplet_mu_with_stress_ratio, stress_ratio_between
+    assert droplet_mu_with_stress_ratio(0.57, GAMMA, 1.0) == pytest.approx(0.57, rel=1e-9)
+    for k in (0.4, 0.5, 0.8):
+        mu_eff = droplet_mu_with_stress_ratio(0.57, GAMMA, k)
+        assert 0.57 < mu_eff < GAMMA
+        slope_ratio = float(theory.slope_from_mu(mu_eff, 1e-5, F, A) / theory.slope_from_mu(0.57, 1e-5, F, A))
+        assert slope_ratio == pytest.approx(k, rel=1e-9)  # the spreading rate is K times the isotropic layer's
+        assert stress_ratio_between(mu_eff, 0.57, GAMMA) == pytest.approx(k, rel=1e-9)
+    assert math.isnan(stress_ratio_between(0.67, GAMMA * 1.1, GAMMA))
