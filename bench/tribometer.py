@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import tempfile
 from pathlib import Path
@@ -27,6 +26,7 @@ from campaign.planning.plan import plan_campaign
 from campaign.running.pool import run_campaign
 from postprocess.pipeline import process_campaign
 from postprocess.spreading import USABLE_FLAGS
+from studies.tables import TOLERANCE, seeds_for_tolerance
 
 SCENES = {
     "demo": {"droplet": 'preset = "demo"\n[grid]\namplitude_mm = [0.39]\nfrequency_hz = [28]\nsection_mm2 = [24]\n',
@@ -36,15 +36,6 @@ SCENES = {
               "tribometer": 'preset = "smoke"\nscene = "tribometer"\ntribometer_shake_periods = 24\n[grid]\n'
                             'amplitude_mm = [0.39]\nfrequency_hz = [28]\nlayer_height_d = [4]\n'},
 }
-#: mu within this (relative) at two standard errors of the point's mean
-TOLERANCE = 0.05
-
-
-def seeds_needed(mu: float, sd: float, tolerance: float = TOLERANCE) -> int:
-    """Seeds whose mean has two standard errors within ``tolerance`` of ``mu``."""
-    return max(1, math.ceil((2.0 * sd / (tolerance * mu)) ** 2))
-
-
 def measure(folder: Path, text: str, replicates: int, jobs: int) -> dict[str, float]:
     """Plan, run and postprocess ``replicates`` seeds of the spec ``text``; CPU a run, mu, its scatter, the point."""
     spec = folder / "spec.toml"
@@ -60,7 +51,7 @@ def measure(folder: Path, text: str, replicates: int, jobs: int) -> dict[str, fl
     if mu.size < 2:
         sys.exit(f"{folder.name}: {mu.size} of {replicates} runs gave a mu; flags {table['flag'].tolist()}")
     sd = float(np.std(mu, ddof=1))
-    n = seeds_needed(float(mu.mean()), sd)
+    n = seeds_for_tolerance(float(mu.mean()), sd)
     return {"cpu_s": float(np.mean(cpu)), "mu": float(mu.mean()), "sd": sd, "seeds": n,
             "point_cpu_s": n * float(np.mean(cpu))}
 

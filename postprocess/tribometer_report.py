@@ -108,7 +108,8 @@ def height_series(points: pd.DataFrame, droplets: pd.DataFrame) -> tuple[list[He
                                        height_friction(curve * d, fit.mu_inf, grain_diameter_m=d) if fit.ok else None,
                                        height_friction(curve * d, mu_p, grain_diameter_m=d), curve))
         for _, drop in droplets[(droplets["amplitude_m"] == a) & (droplets["frequency_hz"] == f)].iterrows():
-            marks.append(DropletPoint(f"droplet μ_eff, {_condition_label(a, f)}, {drop['grain_shape']}", colour,
+            marks.append(DropletPoint(f"droplet μ_eff, {_condition_label(a, f)}, S = {drop['planned_section_m2'] * 1e6:g} "
+                                      f"mm², {drop['grain_shape']}", colour,
                                       float(drop["height_d"]), float(drop["mu_mean"]), float(drop["mu_sem"])))
     return series, marks
 

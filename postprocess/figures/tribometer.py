@@ -5,7 +5,8 @@ Each series is the tribometer's points of one (a, f, grain shape): mu (the mean 
 layer's measured height in grain diameters, the error bar the replicates' error of the mean (or a single run's bar);
 its Eq. (9) with ``mu_inf`` fitted and the paper's ``mu_0 = 0.37``, ``N = 7.8`` (solid, where the fit has points
 enough), and the paper's Eq. (9) at ``mu_inf = mu_P(I)`` (dashed). The droplet's points are open squares: its
-``mu_eff`` at its mean height over the fitted frames.
+``mu_eff`` at its mean height over the fitted frames; its local mu (the windows of its frames, results/law_windows.csv)
+can be drawn beside it as small open circles.
 """
 from __future__ import annotations
 
@@ -49,9 +50,15 @@ class DropletPoint:
 
 
 def plot_tribometer_heights(stem: Path | str, series: Sequence[HeightSeries], droplet: Sequence[DropletPoint] = (),
-                            note: str = "") -> list[Path]:
-    """mu(H) of the tribometer beside the droplet's mu_eff (module docstring); PNG and SVG at ``stem``."""
+                            note: str = "", local: Sequence[DropletPoint] = ()) -> list[Path]:
+    """mu(H) of the tribometer beside the droplet's mu_eff and, if given, the droplet's local mu of its windows
+    (``local``; module docstring); PNG and SVG at ``stem``."""
     fig, (ax,) = new_figure(5.4, 3.8)
+    labelled: set[str] = set()
+    for p in local:
+        ax.errorbar([p.height_d], [p.mu], yerr=[p.mu_error], fmt="o", mfc="none", ms=2.5, lw=0.4, alpha=0.6,
+                    color=p.colour, label=None if p.label in labelled else p.label)
+        labelled.add(p.label)
     for s in series:
         ax.errorbar(s.height_d, s.mu, yerr=s.mu_error, fmt=s.marker, ms=4, lw=0.7, color=s.colour, label=s.label)
         if s.fitted_mu is not None:
