@@ -30,6 +30,7 @@
         basal.txt          the floor's force on the layer and the layer's velocity, ~32 samples per period
         inner.txt          the layer's inner state: halves, core stress, base, 24 rows a period (docs/run-json.md)
         inner_depth.txt    the core's mass, momentum and stress per depth bin of one grain diameter, 24 rows a period
+        drift.txt          tribometer only: the layer's centre of mass and velocity at the end of every period
       results/
         runs.csv           one row per processed run (every done run, those no longer planned marked)
         friction_law.json  the friction law across runs (Eq. (9), mu_P(I), zeta, Eq. (10))
@@ -90,6 +91,8 @@ BASAL = "basal.txt"
 #: The layer's inner state while it shakes (fix ave/time and fix ave/spatial of the deck's inner block; docs/run-json.md).
 INNER = "inner.txt"
 INNER_DEPTH = "inner_depth.txt"
+#: The tribometer's stroboscopic samples of the layer's centre of mass and velocity (fix ave/time; docs/run-json.md).
+DRIFT = "drift.txt"
 #: The dump file pattern the deck writes, relative to the run folder (``*`` is the time step).
 DUMP_PATTERN = "dumps/dump.*.txt"
 
@@ -144,6 +147,9 @@ class RunPaths:
     def inner_depth(self) -> Path:
         """The core's mass, momentum and stress per depth bin, 24 rows a period."""
         return self.root / INNER_DEPTH
+    def drift(self) -> Path:
+        """The tribometer's centre of mass and velocity of the layer at the end of every period."""
+        return self.root / DRIFT
 
     @property
     def screen(self) -> Path:
