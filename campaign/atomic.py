@@ -2,7 +2,9 @@
 
 Every file campaign writes goes through here (write to a temporary file in the same folder,
 fsync, then ``os.replace``), so a crash or Ctrl-C never leaves a half-written manifest, deck,
-state or result.
+state or result. A write that fails (a full disk, a file-size limit, no permission) raises
+:class:`WriteError` naming the file it was writing; that file is as it was before, and the temporary
+file is removed.
 """
 from __future__ import annotations
 
@@ -26,6 +28,18 @@ def _current_umask() -> int:
 FILE_MODE = 0o666 & ~_current_umask()
 
 
+class WriteError(OSError):
+    """A file could not be written (``filename`` is the file meant, never the temporary one): it holds what it held
+    before, or does not exist."""
+
+
+def _failed(path: Path, exc: OSError) -> WriteError:
+    """``exc`` as a :class:`WriteError` naming ``path`` (the file being written, not its temporary copy)."""
+    if isinstance(exc, WriteError):
+        return exc
+    return WriteError(exc.errno, exc.strerror or str(exc), str(path))
+
+
 def _discard(tmp: str) -> None:
     """Remove the temporary file of a write that failed (it may be gone already)."""
     try:
@@ -37,8 +51,11 @@ def _discard(tmp: str) -> None:
 def write_bytes(path: Path, payload: bytes) -> None:
     """Write ``payload`` to ``path`` atomically, creating parent folders."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _failed(path, exc) from exc
     try:
         os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
@@ -46,6 +63,9 @@ def write_bytes(path: Path, payload: bytes) -> None:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        raise _failed(path, exc) from exc
     except BaseException:
         _discard(tmp)
         raise
@@ -54,13 +74,19 @@ def write_bytes(path: Path, payload: bytes) -> None:
 def write_with(path: Path, write: Callable[[Path], None]) -> None:
     """Let ``write(tmp)`` write a file (a library that wants a path: meshio, polars), then move it to ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+        os.close(fd)
+    except OSError as exc:
+        raise _failed(path, exc) from exc
     try:
         write(Path(tmp))
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        raise _failed(path, exc) from exc
     except BaseException:
         _discard(tmp)
         raise
@@ -101,8 +127,11 @@ class Replacement:
         self._handle: Any = None
 
     def __enter__(self) -> Any:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self._tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, self._tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        except OSError as exc:
+            raise _failed(self.path, exc) from exc
         os.fchmod(fd, FILE_MODE)
         self._handle = os.fdopen(fd, "w", encoding="utf-8", newline="")
         return self._handle
@@ -118,6 +147,8 @@ class Replacement:
                 with self.guard() if self.guard is not None else nullcontext():
                     os.replace(self._tmp, self.path)
                 self.changed = True
+        except OSError as error:
+            raise _failed(self.path, error) from error
         finally:
             if os.path.exists(self._tmp):
                 os.unlink(self._tmp)

@@ -226,6 +226,11 @@ class ResultPaths:
         """The 3D picture at ``moment`` (``start``, ``middle``, ``end``)."""
         return self.snapshots / f"{moment}.png"
 
+    @property
+    def snapshots_record(self) -> Path:
+        """What the pictures were drawn from and the bytes they were drawn with (they are not drawn again while so)."""
+        return self.snapshots / ".made_from"
+
 
 @dataclass(frozen=True)
 class CampaignLayout:
@@ -364,7 +369,8 @@ class CampaignLayout:
 
     @property
     def report_fingerprint(self) -> Path:
-        """What the last report was made from (runs.csv, dumps, options): it is made again only when that changes."""
+        """What the last report was made from (runs.csv, each run's summary and state, the options) and the bytes of
+        every file it made: it is made again when either changes."""
         return self.results_dir / ".report.fingerprint"
 
     def require(self) -> "CampaignLayout":

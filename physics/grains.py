@@ -80,7 +80,7 @@ def section_from_grains(radius_m: ArrayLike, slice_width_m: float, packing_fract
 
 def _check_packing(packing_fraction: float) -> None:
     if not (0.0 < packing_fraction < 0.75):
-        raise DomainError(f"packing_fraction = {packing_fraction!r} is not allowed; it must be in (0, 0.75) "
+        raise DomainError(f"packing_fraction = {float(packing_fraction):g} is not allowed; it must be in (0, 0.75) "
                         f"(random close packing of spheres is about 0.64): check the dump's radius column")
 
 
@@ -128,7 +128,7 @@ def height_profile(x_m: ArrayLike, radius_m: ArrayLike, slice_width_m: float, pa
     if x.size == 0:
         return HeightProfile(np.empty(0), np.empty(0), bin_width_m, packing_fraction)
     if not bin_width_m >= 2.0 * float(r.max()):
-        raise DomainError(f"bin_width_m = {bin_width_m!r} is not allowed; it must be at least the largest grain "
+        raise DomainError(f"bin_width_m = {float(bin_width_m):g} is not allowed; it must be at least the largest grain "
                         f"diameter, {2.0 * float(r.max()):.3g} m: use a bin width of {BIN_WIDTH_DIAMETERS:g} d or more")
     first = math.floor((float((x - r).min()) - x_origin_m) / bin_width_m)
     last = math.ceil((float((x + r).max()) - x_origin_m) / bin_width_m)

@@ -29,14 +29,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from campaign.errors import ReadError
+from campaign.errors import CampaignError
+from physics.errors import DomainError
 from physics.grains import (BIN_WIDTH_DIAMETERS, core_packing_fraction, grain_volumes_m3, height_profile,
                             volume_moments)
 from physics.measures import fit_parabola, parabola_deviation, shape_deviation, width_from_variance
 from postprocess.dumps import TruncatedFrameWarning, iter_frames
+from postprocess.frame_checks import RunExpectation, RunFrames, check_grains
 
 GRAIN_TYPE = 1
-DUMP_COLUMNS = ["type", "x", "z", "radius"]
+DUMP_COLUMNS = ["id", "type", "x", "y", "z", "radius"]
 #: Frames of the running median that smooths the core packing fraction phi(t).
 PACKING_SMOOTHING_FRAMES = 5
 #: Where phi(t) came from (``packing_source`` in runs.csv), judged on the fitted frames.
@@ -46,42 +48,27 @@ FRAME_COLUMNS = ["t_s", "width_m", "width_fit_m", "height_m", "section_m2", "res
                  "packing_fraction", "packing_fraction_core", "n_grains"]
 
 Progress = Callable[[str], None]
+#: the fewest bins of h(x) across the layer the profile's fit takes (physics.grid: 3 cell centres)
+MIN_PROFILE_BINS = 3
 
 
-class DamagedDump(ReadError):
-    """A dump that LIGGGHTS cannot have written (a non-finite number, a grain outside the box, a step twice)."""
+class NotMeasurable(CampaignError):
+    """Whole frames that cannot be measured with the options asked (h(x) in fewer than :data:`MIN_PROFILE_BINS` bins
+    across the layer, or a bin narrower than a grain): the run is flagged ``not_measurable``, the others go on."""
 
 
-def check_grains(frame_path: Path, step: int, columns: dict[str, np.ndarray], domain_m: dict[str, float] | None,
-                 diameter_m: float) -> None:
-    """Raise :class:`DamagedDump` unless every grain has finite ``x, z`` and a positive radius, inside the
-    simulation box of run.json (``derived.domain_m``) within one grain diameter.
-
-    LIGGGHTS writes neither NaN nor a grain beyond a fixed boundary (it drops a grain that leaves one, and the
-    run then fails as grains_lost), so such a frame was damaged after the run: one grain 1 m away would make
-    W ten times larger.
-    """
-    where = f"dump {frame_path} step {step}"
-    again = "the dump is damaged: run the run again (campaign run DIR --rerun RUN_ID) or restore the file"
-    for name, values in columns.items():
-        bad = ~np.isfinite(values) if name != "radius" else ~(np.isfinite(values) & (values > 0))
-        if bad.any():
-            first = int(np.flatnonzero(bad)[0])
-            raise DamagedDump(f"{where}: {int(bad.sum())} grain(s) with {name} = {values[first]!r} (first at atom "
-                              f"line {first + 1}); LIGGGHTS never writes that for a grain it integrates: {again}")
-    if not domain_m:
-        return
-    for name, lo, hi in (("x", "xlo", "xhi"), ("z", "zlo", None)):
-        values = columns[name]
-        low = float(domain_m[lo]) - diameter_m
-        high = float(domain_m[hi]) + diameter_m if hi else math.inf
-        out = (values < low) | (values > high)
-        if out.any():
-            first = int(np.flatnonzero(out)[0])
-            span = f"{name} from {low:.4g} to {high:.4g} m" if hi else f"{name} above {low:.4g} m"
-            raise DamagedDump(f"{where}: {int(out.sum())} grain(s) outside the simulation box (first: {name} = "
-                              f"{values[first]:.6g} m at atom line {first + 1}; the box holds {span}, run.json "
-                              f"derived.domain_m); LIGGGHTS drops a grain that leaves it: {again}")
+def _too_few_bins(path: Path, step: int, profile: Any, x: np.ndarray, r: np.ndarray, diameter_m: float,
+                  bin_width_d: float) -> NotMeasurable:
+    if not x.size:
+        return NotMeasurable(f"dump {path} step {step} holds no grain (type {GRAIN_TYPE}): there is no layer to "
+                             f"measure; leave the file out")
+    span = float((x + r).max() - (x - r).min())
+    widest = math.floor(span / (MIN_PROFILE_BINS * diameter_m) * 10) / 10
+    fix = (f"use --bin-width-d {widest:g} or less for this run" if widest >= 1 else
+           "the layer is narrower than 3 grains: check the run")
+    return NotMeasurable(f"dump {path} step {step}: h(x) in bins of --bin-width-d {bin_width_d:g} "
+                         f"({bin_width_d * diameter_m * 1e3:.3g} mm) has {profile.x_m.size} bin(s) across the layer "
+                         f"({span * 1e3:.3g} mm wide); the profile's fit needs at least {MIN_PROFILE_BINS}: {fix}")
 
 
 @dataclass
@@ -125,36 +112,41 @@ def smoothed_packing(core: np.ndarray, planned: float, window: int = PACKING_SMO
 
 def measure_frames(files: list[Path], si: dict[str, Any], derived: dict[str, Any],
                    bin_width_d: float = BIN_WIDTH_DIAMETERS, every: int = 1,
-                   progress: Progress | None = None) -> FrameTable:
+                   progress: Progress | None = None, expect: RunExpectation | None = None) -> FrameTable:
     """Read one run's dump files and measure every frame (see the module docstring).
 
     Raises :class:`DamagedDump` for a frame LIGGGHTS cannot have written (:func:`check_grains`, or a
-    step that does not follow the previous one), :class:`~campaign.errors.ReadError` for one that
-    cannot be read.
+    step that does not follow the previous one) or, with ``expect`` (a campaign run's run.json), that is not
+    one of the run's frames (:class:`~postprocess.frame_checks.RunFrames`); :class:`~campaign.errors.ReadError`
+    for one that cannot be read; :class:`NotMeasurable` for frames these options cannot measure.
     """
     slice_width = float(si["slice_width_m"])
     diameter = float(si["grain_diameter_m"])
     planned = float(si.get("packing_fraction", 0.6))
     domain = derived.get("domain_m") if isinstance(derived.get("domain_m"), dict) else None
+    sizes = derived.get("grain_diameters_m") if expect is not None else None
+    run_frames = RunFrames(expect if expect is not None else RunExpectation(steps_in_names=False))
     rows: list[dict[str, float]] = []
     profiles: list[pd.DataFrame] = []
-    last: tuple[int, Path] | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncatedFrameWarning)
         for frame in iter_frames(files, DUMP_COLUMNS, timestep_s=float(derived["timestep_s"]),
                                  time_origin_step=int(derived["shake_start_step"]), every=every):
-            if last is not None and frame.timestep <= last[0]:
-                raise DamagedDump(f"dump step {frame.timestep} of {frame.path} comes after step {last[0]} of "
-                                  f"{last[1]}: frames must follow each other in time, once each; keep one file per "
-                                  f"step (a .txt and a .txt.gz of the same step are two copies)")
-            last = (frame.timestep, frame.path)
             grains = frame.data[frame.data["type"] == GRAIN_TYPE]
-            x, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "z", "radius"))
-            check_grains(frame.path, frame.timestep, {"x": x, "z": z, "radius": r}, domain, diameter)
+            run_frames.check(frame.path, frame.timestep, grains["id"].to_numpy() if expect is not None else None)
+            x, y, z, r = (grains[c].to_numpy(dtype=float) for c in ("x", "y", "z", "radius"))
+            check_grains(frame.path, frame.timestep, {"x": x, "y": y, "z": z, "radius": r}, domain, diameter, sizes)
+            if not x.size:
+                raise _too_few_bins(frame.path, frame.timestep, None, x, r, diameter, bin_width_d)
             centre, variance, fourth = volume_moments(x, r)
             width = width_from_variance(variance)
             # Binned with the planned packing; rescaled below to each frame's own (h is linear in 1/phi).
-            profile = height_profile(x, r, slice_width, planned, bin_width_d * diameter)
+            try:
+                profile = height_profile(x, r, slice_width, planned, bin_width_d * diameter)
+            except DomainError as exc:  # a bin narrower than this frame's largest grain
+                raise NotMeasurable(f"dump {frame.path} step {frame.timestep}: {exc}") from exc
+            if profile.x_m.size < MIN_PROFILE_BINS:
+                raise _too_few_bins(frame.path, frame.timestep, profile, x, r, diameter, bin_width_d)
             fit = fit_parabola(profile.x_m, profile.h_m)
             rows.append({
                 "t_s": frame.time_s, "step": frame.timestep, "width_m": width, "width_fit_m": fit.width_m,

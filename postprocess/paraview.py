@@ -8,10 +8,13 @@
 * :func:`write_profiles_parquet`: ``profiles.csv`` (``t_s, x_m, h_m``) as Parquet, with polars.
 
 Files go where :class:`campaign.layout.ResultPaths` says, each written atomically; a series whose
-``.pvd`` is newer than every dump is not written again.
+``.pvd`` records the dumps it was made from (their names, sizes and times, in a comment), still the same,
+and whose every ``.vtu`` is there, is not written again.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import warnings
 from dataclasses import dataclass
@@ -49,10 +52,33 @@ def _write_vtu(path: Path, data) -> None:
     atomic.write_with(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", binary=True))
 
 
-def pvd_text(frames: list[SeriesFrame], relative_to: Path) -> str:
-    """The ``.pvd`` collection of ``frames`` (file names relative to the ``.pvd``'s folder)."""
-    lines = ['<?xml version="1.0"?>',
-             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
+#: bump when the series written changes, so that every series is written again
+SERIES_VERSION = 2
+
+
+def dumps_fingerprint(dumps: list[Path]) -> str:
+    """What a series is made from: the dumps' names, sizes and modification times, the columns and the version."""
+    items = [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in dumps]
+    payload = json.dumps({"dumps": items, "columns": COLUMNS, "version": SERIES_VERSION}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def _made_from(pvd: Path) -> str | None:
+    """The fingerprint a ``.pvd`` written here records (None for another file, or one that cannot be read)."""
+    try:
+        head = pvd.read_text(encoding="utf-8")[:400]
+    except (OSError, UnicodeDecodeError):
+        return None
+    marker = "<!-- made from dumps "
+    start = head.find(marker)
+    return head[start + len(marker): start + len(marker) + 64] if start >= 0 else None
+
+
+def pvd_text(frames: list[SeriesFrame], relative_to: Path, made_from: str = "") -> str:
+    """The ``.pvd`` collection of ``frames`` (file names relative to the ``.pvd``'s folder), recording in a comment
+    the fingerprint of the dumps it was ``made_from``."""
+    lines = ['<?xml version="1.0"?>'] + ([f"<!-- made from dumps {made_from} -->"] if made_from else []) + \
+        ['<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
     for frame in frames:
         name = os.path.relpath(frame.path, relative_to)
         lines.append(f'    <DataSet timestep="{frame.time_s:.9g}" group="" part="0" file={quoteattr(name)}/>')
@@ -70,11 +96,15 @@ def read_pvd(path: Path) -> list[tuple[float, Path]]:
 
 def write_pvd_series(run: RunPaths, results: ResultPaths, timestep_s: float, shake_start_step: int,
                      force: bool = False) -> list[SeriesFrame]:
-    """Write the run's frames as ``.vtu`` and its ``.pvd``; return the frames (read back when up to date)."""
+    """Write the run's frames as ``.vtu`` and its ``.pvd``; return the frames (read back when up to date: the
+    ``.pvd`` was made from these dumps and lists only ``.vtu`` files that are there)."""
     dumps = run.dump_files()
     pvd = results.pvd(run.run_id)
-    if not force and pvd.is_file() and dumps and pvd.stat().st_mtime_ns > max(p.stat().st_mtime_ns for p in dumps):
-        return [SeriesFrame(-1, t, p) for t, p in read_pvd(pvd)]
+    made_from = dumps_fingerprint(dumps)
+    if not force and dumps and _made_from(pvd) == made_from:
+        listed = [SeriesFrame(-1, t, p) for t, p in read_pvd(pvd)]
+        if all(frame.path.is_file() for frame in listed):
+            return listed
     results.paraview.mkdir(parents=True, exist_ok=True)
     frames = []
     with warnings.catch_warnings():  # a last frame cut short is left out here as in the pipeline, which says so
@@ -83,7 +113,7 @@ def write_pvd_series(run: RunPaths, results: ResultPaths, timestep_s: float, sha
             path = results.frame_vtu(frame.timestep)
             _write_vtu(path, frame.data)
             frames.append(SeriesFrame(frame.timestep, float(frame.time_s), path))
-    atomic.write_text(pvd, pvd_text(frames, results.paraview))
+    atomic.write_text(pvd, pvd_text(frames, results.paraview, made_from))
     return frames
 
 

@@ -17,10 +17,14 @@ replicates of each driving point combined, :mod:`postprocess.points`). A run who
 and options have the same fingerprint as last time is not read again.
 
 ``results/runs.csv`` holds every done run, those that a re-plan left out of the grid too (``in_grid``
-False). Options other than the defaults (``--every 4``, ``--bin-width-d 3``) write to
+False), and those whose dumps are gone (a scratch purge: ``dumps_gone`` True), with their last analysis
+from summary.json; such a run is not analysed again (there is nothing to read), and is never dropped. Options other than the defaults (``--every 4``, ``--bin-width-d 3``) write to
 ``results/variants/<options>/`` (:func:`options_variant`), so that an option never replaces the default
 results. One damaged run (its run.json, a dump holding NaN or a grain outside the simulation box, a time
-step twice) gets a row flagged ``read_error`` or ``damaged_dump`` with the reason, and the others go on.
+step twice, a frame whose grains or step are not the run's: :mod:`postprocess.frame_checks`) gets a row
+flagged ``read_error`` or ``damaged_dump`` with the reason, one these options cannot measure (h(x) in fewer
+than 3 bins) ``not_measurable``, and the others go on. A result file that cannot be written (a full disk)
+stops the command (:class:`campaign.atomic.WriteError`): what was written before is kept whole.
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ import json
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,22 +41,23 @@ import numpy as np
 import pandas as pd
 
 from campaign import atomic
-from campaign.errors import LayoutError, ReadError, SpecError
+from campaign.errors import LayoutError, ReadError
 from campaign.layout import CampaignLayout, ResultPaths, RunPaths
-from campaign.planning.parameters import BY_KEY
 from campaign.running.state import DAMAGED, DONE
 from campaign.running.recovery import read_state
-from physics.errors import DomainError
 from physics.grains import BIN_WIDTH_DIAMETERS
 from physics.theory import gamma, inertial_number
 from postprocess.basal import BASAL_COLUMNS, basal_row
-from postprocess.frames import DamagedDump, FrameTable, measure_frames
+from postprocess.frame_checks import DamagedDump, RunExpectation
+from postprocess.frames import FrameTable, NotMeasurable, measure_frames
+from postprocess.options import (PROFILE_OPTIONS, check_bin_holds_grains, check_frame_options,  # noqa: F401
+                                 check_profile_options, options_variant)
 from postprocess.overlaps import run_overlaps
 from postprocess.points import POINT_PARAMETERS, combine_points
 from postprocess.spreading import TRANSIENT_TOLERANCE, SpreadingResult, analyse_spreading
 
 #: Bump when the analysis changes, so that every run is processed again.
-ANALYSIS_VERSION = 6
+ANALYSIS_VERSION = 7
 #: The columns of results/runs.csv, in order (docs/results.md says what each means).
 RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "gamma", "inertial_number",
                "w3_slope_m3_s", "w3_slope_stderr", "fit_r2", "mu_eff", "mu_eff_stderr", "flag", "reason",
@@ -61,71 +66,16 @@ RUN_COLUMNS = ["run_id", "seed", "amplitude_m", "frequency_hz", "section_m2", "g
                "packing_source", "grain_diameter_m", "n_frames", "n_frames_fitted", "transient_end_s",
                "profile_deviation", "residual_centre", "residual_edge", "section_drift", "volume_drift",
                "packing_drift", "section_fit_ratio", "section_start_m2", "planned_section_m2", "in_grid",
-               "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d"]
+               "height_start_m", "height_end_m", "overlap_p99_d", "overlap_max_d", "dumps_gone"]
 RUN_COLUMNS += BASAL_COLUMNS  # the floor's force on the layer against mu_eff (postprocess.basal)
 
 Progress = Callable[[str], None]
-#: ``postprocess profiles`` options: (option, spec key); values and ranges come from campaign.planning.parameters.
-PROFILE_OPTIONS = (("--amplitude-mm", "amplitude_mm"), ("--frequency-hz", "frequency_hz"),
-                   ("--grain-diameter-um", "grain_diameter_um"))
-
-
-def _shown(value: Any) -> str:
-    return f"{value:g}" if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) else repr(value)
-
-
-def check_frame_options(bin_width_d: Any, every: Any, transient_tolerance: Any = TRANSIENT_TOLERANCE,
-                        fit_window: Any = 1.0) -> None:
-    """Raise :class:`SpecError` unless ``bin_width_d >= 1`` (grain diameters), ``every`` is a whole number >= 1,
-    ``0 < transient_tolerance <= 0.5`` and ``0 < fit_window <= 1``."""
-    for option, value, high, meaning, default in (
-            ("--transient-tolerance", transient_tolerance, 0.5, "the largest deviation of the profile from the "
-             "parabola where the fit starts", TRANSIENT_TOLERANCE),
-            ("--fit-window", fit_window, 1.0, "the share of the frames after the transient that the W^3 line is "
-             "fitted to", 1.0)):
-        if not (isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and math.isfinite(value)
-                and 0 < value <= high):
-            raise SpecError(f"{option} {_shown(value)} is not allowed; it must be in (0, {high:g}] ({meaning}); "
-                            f"the default is {default:g}")
-    if not (isinstance(bin_width_d, (int, float, np.number)) and not isinstance(bin_width_d, bool)
-            and math.isfinite(bin_width_d) and bin_width_d >= 1.0):
-        raise SpecError(f"--bin-width-d {_shown(bin_width_d)} is not allowed; it must be >= 1 grain diameter "
-                        f"(a bin must hold a whole grain); the default is {BIN_WIDTH_DIAMETERS:g}")
-    if not (isinstance(every, (int, np.integer)) and not isinstance(every, bool) and every >= 1):
-        raise SpecError(f"--every {_shown(every)} is not allowed; it must be a whole number >= 1 (read every N-th "
-                        f"frame); the default is 1")
-
-
-def check_profile_options(amplitude_m: float, frequency_hz: float, grain_diameter_m: float) -> None:
-    """Raise :class:`SpecError` naming the option as typed (``--amplitude-mm -1``) and its range in its unit."""
-    for (option, key), value_si in zip(PROFILE_OPTIONS, (amplitude_m, frequency_hz, grain_diameter_m)):
-        param = BY_KEY[key]
-        value = float(value_si) / param.to_si
-        below = param.low is not None and (value <= param.low if param.low_open else value < param.low)
-        above = param.high is not None and (value >= param.high if param.high_open else value > param.high)
-        if not math.isfinite(value) or below or above:
-            why = f" ({param.why_range})" if param.why_range else ""
-            raise SpecError(f"{option} {value:g} is not allowed: allowed {param.range_text().replace(key, option)}"
-                            f"{why}; e.g. {option} {param.default:g}")
-
-
 def _fingerprint(paths: RunPaths, files: list[Path], options: dict[str, Any]) -> str:
     items = [[p.name, p.stat().st_size, p.stat().st_mtime_ns] for p in files]
     run_json = paths.run_json.stat()
     payload = json.dumps({"dumps": items, "run_json": [run_json.st_size, run_json.st_mtime_ns],
                           "options": options, "version": ANALYSIS_VERSION}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()
-
-
-def options_variant(bin_width_d: float, every: int, transient_tolerance: float = TRANSIENT_TOLERANCE,
-                    fit_window: float = 1.0) -> str | None:
-    """The name of the results folder of non-default options (``every4_bin3d_tol0.05_window0.5``), or None for
-    the defaults."""
-    parts = ([f"every{every}"] if every != 1 else []) + \
-        ([f"bin{bin_width_d:g}d"] if bin_width_d != BIN_WIDTH_DIAMETERS else []) + \
-        ([f"tol{transient_tolerance:g}"] if transient_tolerance != TRANSIENT_TOLERANCE else []) + \
-        ([f"window{fit_window:g}"] if fit_window != 1.0 else [])
-    return "_".join(parts) or None
 
 
 def finite_median(values: pd.Series) -> float:
@@ -260,7 +210,67 @@ def read_run_record(paths: RunPaths) -> tuple[dict[str, Any], dict[str, Any]]:
         raise LayoutError(f"{paths.run_json}: derived.domain_m = {json.dumps(domain)[:60]} is not the simulation box "
                           f"(xlo, xhi, zlo in m); the file is damaged or was edited by hand: plan the campaign again "
                           f"(campaign plan SPEC --out DIR)")
+    sizes = blocks["derived"].get("grain_diameters_m")  # type: ignore[union-attr]
+    d = float(blocks["si"]["grain_diameter_m"])  # type: ignore[index]
+    if sizes is not None and not (isinstance(sizes, list) and sizes and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and 0.3 * d <= v <= 1.7 * d for v in sizes)):
+        raise LayoutError(f"{paths.run_json}: derived.grain_diameters_m = {json.dumps(sizes)[:60]} is not the run's "
+                          f"grain sizes (diameters in m within d(1 +- 2 x 0.3) of si.grain_diameter_m = {d:g} m); the "
+                          f"file is damaged or was edited by hand: plan the campaign again (campaign plan SPEC --out "
+                          f"DIR)")
     return blocks["si"], blocks["derived"]  # type: ignore[return-value]
+
+
+#: flags of a row without a measurement: its files could not be read, were damaged, could not be measured with
+#: the options asked, or are gone before any analysis (the reason says which file and what to do)
+FAILURE_FLAGS = ("read_error", "damaged_dump", "not_measurable", "no_dumps")
+
+
+def check_bin_width(layout: CampaignLayout, run_ids: list[str], bin_width_d: float) -> None:
+    """Raise :class:`SpecError` before anything is read if a bin of ``bin_width_d`` diameters is narrower than the
+    largest planned grain of one of the runs (run.json ``derived.grain_diameters_m``; a run.json that cannot be
+    read is that run's read_error later)."""
+    for run_id in run_ids:
+        try:
+            si, derived = read_run_record(layout.run(run_id))
+        except (LayoutError, OSError):
+            continue
+        check_bin_holds_grains(bin_width_d, run_id, float(si["grain_diameter_m"]), derived.get("grain_diameters_m"))
+
+
+def read_summary(path: Path) -> dict[str, Any]:
+    """A run's summary.json as written by :func:`process_run` ({} if it is missing or damaged)."""
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return summary if isinstance(summary, dict) and isinstance(summary.get("row"), dict) else {}
+
+
+def kept_row(layout: CampaignLayout, run_id: str, variant: str | None) -> tuple[dict[str, Any], str]:
+    """The row runs.csv keeps for a done run whose dumps are gone, and a note saying so: its last analysis (its
+    summary.json; with other options, theirs), or, never analysed, a row flagged ``no_dumps``. Never read again."""
+    summary = read_summary(layout.results_for_run(run_id, variant).summary)
+    if summary:
+        details = summary.get("details") if isinstance(summary.get("details"), dict) else {}
+        version = details.get("analysis_version")
+        made = f"analysis version {version}" if version is not None else "an earlier analysis version"
+        return dict(summary["row"]), (f"its dumps are gone (dumps/ holds no frame); its last analysis ({made}) is "
+                                      f"kept and it cannot be analysed again: `campaign run {layout.root} --rerun "
+                                      f"{run_id}` runs it anew")
+    reason = (f"done, but {layout.run(run_id).dumps} holds no frame (deleted or purged) and the run was never "
+              f"analysed{' with these options' if variant else ''}: nothing to measure; `campaign run {layout.root} "
+              f"--rerun {run_id}` runs it again")
+    return _failed_row(run_id, None, "no_dumps", reason), "its dumps are gone and it was never analysed"
+
+
+def _row_words(row: dict[str, Any]) -> str:
+    """A row as the progress line shows it: the flag, mu_eff and its error, and for a failure the reason."""
+    mu = row.get("mu_eff")
+    mu_text = (f" mu_eff = {mu:.3f} +/- {row.get('mu_eff_stderr'):.3f}"
+               if isinstance(mu, float) and math.isfinite(mu) else "")
+    why = f" ({row.get('reason')})" if row.get("flag") in FAILURE_FLAGS else ""
+    return f"{row.get('flag')}{mu_text}{why}"
 
 
 def _failed_row(run_id: str, si: dict[str, Any] | None, flag: str, reason: str) -> dict[str, Any]:
@@ -277,10 +287,10 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
     """Process one run (or reuse its results); return its row and whether it was read again.
 
     Results of non-default options go to ``results/variants/<options>/`` (:func:`options_variant`).
-    A run.json that is damaged raises :class:`LayoutError`; a dump that cannot be read, or that
-    LIGGGHTS cannot have written, gives a row flagged ``read_error`` or ``damaged_dump`` with the reason.
-    Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1, and
-    for a bin narrower than this run's largest grain (physics' :class:`~physics.errors.DomainError`).
+    A run.json that is damaged raises :class:`LayoutError`; a dump that cannot be read, that LIGGGHTS
+    cannot have written or that is not one of the run's frames gives a row flagged ``read_error`` or
+    ``damaged_dump`` with the reason, and frames these options cannot measure ``not_measurable``.
+    Raises :class:`SpecError` for a ``bin_width_d`` below 1 grain diameter or an ``every`` below 1.
     """
     check_frame_options(bin_width_d, every, transient_tolerance, fit_window)
     paths = layout.run(run_id)
@@ -291,22 +301,21 @@ def process_run(layout: CampaignLayout, run_id: str, *, bin_width_d: float = BIN
                "fit_window": fit_window}
     fingerprint = _fingerprint(paths, files + [paths.basal] * paths.basal.is_file(), options)
     summary_path = results.summary
-    if not force and summary_path.is_file():
-        try:
-            old = json.loads(summary_path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError:
-            old = {}
+    if not force:
+        old = read_summary(summary_path)
         if old.get("fingerprint") == fingerprint:
             return old["row"], False
     si, derived = read_run_record(paths)
     try:
-        table = measure_frames(files, si, derived, bin_width_d, every, progress)
-    except ReadError as exc:
-        row = _failed_row(run_id, si, "damaged_dump" if isinstance(exc, DamagedDump) else "read_error", str(exc))
-        atomic.write_json(summary_path, jsonable({"row": row, "fingerprint": fingerprint}))
+        table = measure_frames(files, si, derived, bin_width_d, every, progress,
+                               expect=RunExpectation.from_derived(derived))
+    except (ReadError, NotMeasurable) as exc:
+        flag = ("damaged_dump" if isinstance(exc, DamagedDump) else "not_measurable"
+                if isinstance(exc, NotMeasurable) else "read_error")
+        row = _failed_row(run_id, si, flag, str(exc))
+        atomic.write_json(summary_path, jsonable({"row": row, "fingerprint": fingerprint,
+                                                  "details": {"analysis_version": ANALYSIS_VERSION}}))
         return jsonable(row), True
-    except DomainError as exc:  # physics refuses the options for these grains (a bin narrower than a grain)
-        raise SpecError(str(exc)) from exc
     result, frames = analyse_run(table, si, transient_tolerance, fit_window)
     row = run_row(run_id, si, table, result, frames)
     overlaps = run_overlaps(files, si)
@@ -339,6 +348,8 @@ class CampaignResult:
     table_path: Path | None = None
     #: the results folder of non-default options (see :func:`options_variant`), None for the defaults
     variant: str | None = None
+    #: done runs whose dumps are gone, kept with their last analysis (:func:`kept_row`): run id -> note
+    kept: dict[str, str] = field(default_factory=dict)
 
 
 def _point_records(layout: CampaignLayout, table: pd.DataFrame) -> dict[str, dict[str, Any]]:
@@ -367,10 +378,14 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
 
     ``run_ids`` limits it to those runs (a ladder's analysis rung re-analyses its base rung's runs): the
     tables then hold those runs only. Raises :class:`SpecError` for bad options (see
-    :func:`check_frame_options`) before anything is read.
+    :func:`check_frame_options`, :func:`check_bin_width`) before anything is read. A done run whose dumps are
+    gone keeps its last row (:func:`kept_row`). A result that cannot be written raises
+    :class:`~campaign.atomic.WriteError` (runs.csv is then left as it was).
     """
     check_frame_options(bin_width_d, every, transient_tolerance, fit_window)
     layout = CampaignLayout(Path(directory))
+    if layout.root.exists() and not layout.root.is_dir():
+        raise LayoutError(f"{layout.root} is a file, not a campaign folder; give the folder `campaign plan` wrote")
     if not layout.root.is_dir():
         raise LayoutError(f"campaign folder {layout.root} does not exist; give the folder `campaign plan` wrote")
     planned = layout.run_ids()
@@ -379,14 +394,22 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
     wanted = set(run_ids) if run_ids is not None else None
     run_ids = [r for r in planned + stale if wanted is None or r in wanted]
     variant = options_variant(bin_width_d, every, transient_tolerance, fit_window)
+    check_bin_width(layout, run_ids, bin_width_d)
     rows: list[dict[str, Any]] = []
-    processed, reused, skipped = [], [], {}
+    processed, reused, skipped, kept = [], [], {}, {}
     for position, run_id in enumerate(run_ids, start=1):
         paths = layout.run(run_id)
         state = read_state(paths)
         has_dumps = bool(paths.dump_files())
+        label = f"[{position}/{len(run_ids)}] {run_id}"
+        if not has_dumps and state.state == DONE:  # a scratch purge: the run's analysis outlives its dumps
+            row, kept[run_id] = kept_row(layout, run_id, variant)
+            rows.append({**row, "in_grid": run_id not in stale, "dumps_gone": True})
+            if progress is not None:
+                progress(f"{label}: {_row_words(row)} kept: {kept[run_id]}")
+            continue
         if not has_dumps:
-            skipped[run_id] = f"no dumps ({state.state})"
+            skipped[run_id] = f"state {state.state}, no dumps yet"
             continue
         if state.state == DAMAGED and not include_unfinished:
             skipped[run_id] = f"damaged: {state.reason}"
@@ -394,28 +417,29 @@ def process_campaign(directory: Path, *, include_unfinished: bool = False, force
         if state.state != DONE and not include_unfinished:
             skipped[run_id] = f"state {state.state} (pass --include-unfinished to read it anyway)"
             continue
-        label = f"[{position}/{len(run_ids)}] {run_id}"
         frame_progress = None if progress is None else (lambda m, label=label: progress(f"{label}: {m}"))
         try:
             row, fresh = process_run(layout, run_id, bin_width_d=bin_width_d, every=every, force=force,
                                      transient_tolerance=transient_tolerance, fit_window=fit_window,
                                      progress=frame_progress)
+        except atomic.WriteError:
+            raise  # a full disk or a file-size limit: every later run would fail the same way
         except (LayoutError, OSError) as exc:  # this run's files only: the others go on
-            reason = str(exc) if isinstance(exc, LayoutError) else f"cannot read {exc.filename}: {exc.strerror or exc}"
+            reason = (str(exc) if isinstance(exc, LayoutError) else
+                      f"cannot read {exc.filename or paths.root}: {exc.strerror or exc}")
             row, fresh = _failed_row(run_id, None, "read_error", reason), True
         (processed if fresh else reused).append(run_id)
-        rows.append({**row, "in_grid": run_id not in stale})
+        rows.append({**row, "in_grid": run_id not in stale, "dumps_gone": False})
         if progress is not None:
-            mu = row.get("mu_eff")
-            mu_text = (f" mu_eff = {mu:.3f} +/- {row.get('mu_eff_stderr'):.3f}"
-                       if isinstance(mu, float) and math.isfinite(mu) else "")
-            why = f" ({row.get('reason')})" if row.get("flag") in ("read_error", "damaged_dump") else ""
             grid = " (no longer in the grid)" if run_id in stale else ""
-            progress(f"{label}: {row['flag']}{mu_text}{why}{grid}{'' if fresh else ' (unchanged, not read again)'}")
+            progress(f"{label}: {_row_words(row)}{grid}{'' if fresh else ' (unchanged, not read again)'}")
     table = pd.DataFrame(rows, columns=RUN_COLUMNS)
     table_path = layout.results_table_for(variant)
     write_csv(table_path, table)
     write_csv(layout.points_table_for(variant), combine_points(table, _point_records(layout, table)))
+    if progress is not None and kept:
+        progress(f"kept the last analysis of {len(kept)} done run(s) whose dumps are gone (dumps_gone in "
+                 f"{table_path.name}): " + ", ".join(kept))
     if progress is not None and skipped:
         progress(f"skipped {len(skipped)} run(s) not done: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
-    return CampaignResult(table, processed, reused, skipped, table_path, variant)
+    return CampaignResult(table, processed, reused, skipped, table_path, variant, kept)

@@ -37,7 +37,7 @@ from postprocess.figures.paper import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
 from postprocess.law.campaign_law import campaign_law, law_rows, write_law
 from postprocess.paraview import write_profiles_parquet, write_pvd_series
-from postprocess.pipeline import read_run_record
+from postprocess.pipeline import FAILURE_FLAGS, read_run_record
 from postprocess.spreading import USABLE_FLAGS
 
 Progress = Callable[[str], None]
@@ -60,8 +60,8 @@ def _relative(path: Path, layout: CampaignLayout) -> str:
     return path.relative_to(layout.results_dir).as_posix()
 
 
-#: flags of a run whose files could not be read: nothing is made from them (the row's reason says why)
-UNREADABLE_FLAGS = ("read_error", "damaged_dump")
+#: flags of a run whose files could not be read or measured: nothing is made from them (the row's reason says why)
+UNREADABLE_FLAGS = FAILURE_FLAGS
 
 
 def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool, flag: str = "") -> RunArtifacts:
@@ -84,7 +84,10 @@ def run_artifacts(layout: CampaignLayout, run_id: str, snapshots: bool, flag: st
     if parquet is not None:
         made.parquet = _relative(parquet, layout)
     if not paths.dump_files():
-        made.note = "no dumps"
+        kept = results.pvd(run_id)
+        made.pvd = _relative(kept, layout) if kept.is_file() else ""
+        made.note = ("its dumps are gone: the ParaView series is the one made from them before" if made.pvd else
+                     "no dumps")
         return made
     frames = write_pvd_series(paths, results, float(derived["timestep_s"]), int(derived["shake_start_step"]))
     made.pvd = _relative(results.pvd(run_id), layout)
@@ -174,35 +177,88 @@ def provenance(layout: CampaignLayout) -> dict[str, str]:
 
 
 #: Bump when the report or what it holds changes, so that it is made again.
-REPORT_VERSION = 1
+REPORT_VERSION = 2
 
 
-def _fingerprint(layout: CampaignLayout, snapshots: bool) -> str:
-    """What the report is made from: runs.csv's bytes, the dumps' and results' sizes and times, the options."""
-    digest = hashlib.sha256(layout.results_table.read_bytes())
-    for run_id in layout.run_ids():
-        for path in [*layout.run(run_id).dump_files(), layout.results_for_run(run_id).profiles]:
-            if path.is_file():
-                stat = path.stat()
-                digest.update(f"{path.name}:{stat.st_size}:{stat.st_mtime_ns}".encode())
-    digest.update(f"{snapshots}:{REPORT_VERSION}".encode())
+def report_inputs(layout: CampaignLayout, snapshots: bool) -> str:
+    """What the report is made from, by content: runs.csv, points.csv, the spec and the manifest, each run's
+    summary.json (which holds the fingerprint of the dumps its row was measured from and the analysis version)
+    and state.json (the core-hours), whether its dumps are there, and the options and versions."""
+    from postprocess.pipeline import ANALYSIS_VERSION
+
+    digest = hashlib.sha256(f"{snapshots}:{REPORT_VERSION}:{ANALYSIS_VERSION}".encode())
+    named = [layout.results_table, layout.points_table, layout.spec, layout.manifest]
+    run_ids = list(dict.fromkeys([*layout.run_ids(), *_table_run_ids(layout)]))
+    for run_id in run_ids:
+        paths = layout.run(run_id)
+        named += [layout.results_for_run(run_id).summary, paths.state]
+        digest.update(f"{run_id}:dumps:{bool(paths.dump_files())}".encode())
+    for path in named:
+        digest.update(str(path.relative_to(layout.root)).encode())
+        digest.update(_sha256(path).encode())
     return digest.hexdigest()
+
+
+def _table_run_ids(layout: CampaignLayout) -> list[str]:
+    try:
+        return [str(r) for r in pd.read_csv(layout.results_table, usecols=["run_id"])["run_id"]]
+    except (OSError, ValueError):
+        return []
+
+
+def _sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, or "absent"."""
+    try:
+        with path.open("rb") as handle:
+            return hashlib.file_digest(handle, "sha256").hexdigest()
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+        return "absent"
+
+
+def report_outputs(layout: CampaignLayout) -> dict[str, str]:
+    """Every file a report build writes under results/, relative path -> SHA-256 of its bytes: the page, the law,
+    the figures, and per run the Parquet profiles, the ParaView series and the snapshots."""
+    paths = [layout.report, layout.friction_law, layout.law_windows, *sorted(layout.figures_dir.glob("*.png")),
+             *sorted(layout.figures_dir.glob("*.svg"))]
+    for run_id in _table_run_ids(layout):
+        results = layout.results_for_run(run_id)
+        paths += [results.profiles_parquet, results.pvd(run_id), *sorted(results.snapshots.glob("*.png")),
+                  *sorted(results.paraview.glob("*.vtu"))]
+    return {_relative(p, layout): _sha256(p) for p in paths if p.is_file() and not p.name.startswith(".")}
+
+
+def _stale(layout: CampaignLayout, inputs: str) -> str | None:
+    """Why the report must be made again (None when its inputs and every file it made are as recorded)."""
+    try:
+        stamp = json.loads(layout.report_fingerprint.read_text(encoding="utf-8"))
+        recorded, outputs = stamp["inputs"], dict(stamp["outputs"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return "no record of the last report"
+    if recorded != inputs:
+        return "the runs, their results or the options changed"
+    for name, digest in outputs.items():
+        if _sha256(layout.results_dir / name) != digest:
+            return f"results/{name} is not the file the last report made (missing, cut short or changed)"
+    return None if layout.report.is_file() else "report.html is missing"
 
 
 def build_results(directory: Path, *, snapshots: bool = True, progress: Progress | None = None,
                   force: bool = False) -> Path:
     """Everything after runs.csv: the law, the figures, per-run series and snapshots, and report.html.
 
-    Nothing is made again when runs.csv, the dumps and the options are as they were for the last report
-    (a fingerprint beside it), unless ``force``.
+    Nothing is made again when what the report is made from (:func:`report_inputs`: runs.csv, each run's
+    summary and state, the options, by content) is as recorded for the last report and every file that report
+    made holds the bytes it made (:func:`report_outputs`; the record, ``.report.fingerprint``, is written
+    last), unless ``force``.
     """
     layout = CampaignLayout(Path(directory))
     say = progress or (lambda message: None)
-    fingerprint = _fingerprint(layout, snapshots)
-    stamp = layout.report_fingerprint
-    if not force and layout.report.is_file() and stamp.is_file() and stamp.read_text() == fingerprint:
-        say(f"{layout.report} is up to date (runs and options unchanged)")
+    inputs = report_inputs(layout, snapshots)
+    why = "--force" if force else _stale(layout, inputs)
+    if why is None:
+        say(f"{layout.report} is up to date (runs, results and options unchanged; every file it made as it made it)")
         return layout.report
+    say(f"making the report: {why}")
     table = pd.read_csv(layout.results_table)
     result = campaign_law(layout, table)
     document = write_law(layout, result)
@@ -220,7 +276,7 @@ def build_results(directory: Path, *, snapshots: bool = True, progress: Progress
                        {k: [_relative(p, layout) for p in v] for k, v in figures.items()}, artifacts,
                        core_hours(layout), provenance(layout), spec)
     atomic.write_text(layout.report, page)
-    atomic.write_text(stamp, fingerprint)
+    atomic.write_json(layout.report_fingerprint, {"inputs": inputs, "outputs": report_outputs(layout)})
     return layout.report
 
 
@@ -272,9 +328,16 @@ def _runs_section(table: pd.DataFrame) -> str:
         mu = "–" if not math.isfinite(float(r["mu_eff"])) else f"{r['mu_eff']:.4g} ± {r['mu_eff_stderr']:.2g}"
         rows.append([_e(r["run_id"]), _number(r["amplitude_m"] * 1e3), _number(r["frequency_hz"]),
                      _number(r["section_m2"] * 1e6), _number(r["gamma"]), _number(r["inertial_number"]), _e(mu),
-                     f"{_number(h0, 3)} → {_number(h1, 3)}", f"<b>{_e(r['flag'])}</b>", _e(r["reason"])])
+                     f"{_number(h0, 3)} → {_number(h1, 3)}",
+                     f"<b>{_e(r['flag'])}</b>{' (dumps gone)' if _is_true(r.get('dumps_gone')) else ''}",
+                     _e(r["reason"])])
         css.append("ok" if r["flag"] in USABLE_FLAGS else "flagged")
     return _table(columns, rows, css)
+
+
+def _is_true(value: Any) -> bool:
+    """A runs.csv boolean as pandas reads it (True, or the text "True"), False for NaN and anything else."""
+    return value is True or (isinstance(value, (bool, np.bool_)) and bool(value)) or str(value) == "True"
 
 
 def _points_section(points: pd.DataFrame, source: str) -> str:

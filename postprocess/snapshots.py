@@ -5,10 +5,13 @@ the end of shaking. The grains are spheres of their own radius; the tray is its 
 the slice, as long as the tray) and its two end walls, at rest (in the lab frame the plate moves by
 at most 2a, a fraction of a grain at these amplitudes). The camera looks along y, across the
 periodic slice, a little from above. pyvista's offscreen plotter needs no display (VTK may print a
-harmless "bad X server connection" line).
+harmless "bad X server connection" line). The pictures are not drawn again while ``snapshots/.made_from``
+records the same frames (the bytes of their ``.vtu``) and sizes, and the pictures it drew are there as drawn.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,6 +24,16 @@ from postprocess.paraview import SeriesFrame
 #: Which frames, by name: (name, position in the series from 0 to 1).
 MOMENTS = (("start", 0.0), ("middle", 0.5), ("end", 1.0))
 WINDOW = (1200, 560)
+#: bump when the pictures change, so that they are drawn again
+SNAPSHOT_VERSION = 2
+
+
+def _sha256(path: Path) -> str:
+    try:
+        with path.open("rb") as handle:
+            return hashlib.file_digest(handle, "sha256").hexdigest()
+    except OSError:
+        return "absent"
 
 
 def chosen_frames(frames: Sequence[SeriesFrame]) -> list[tuple[str, SeriesFrame]]:
@@ -61,9 +74,16 @@ def render_snapshots(frames: Sequence[SeriesFrame], results: ResultPaths, tray_l
     """
     chosen = chosen_frames(frames)
     wanted = [results.snapshot(name) for name, _ in chosen]
-    newest = max((frame.path.stat().st_mtime_ns for _, frame in chosen if frame.path.is_file()), default=0)
-    if wanted and all(p.is_file() and p.stat().st_mtime_ns > newest for p in wanted):
-        return wanted  # up to date: the frames have not changed since they were drawn
+    record = results.snapshots_record
+    inputs = hashlib.sha256(json.dumps([[name, frame.time_s, _sha256(frame.path)] for name, frame in chosen] +
+                                       [tray_length_m, slice_width_m, grain_diameter_m, title, SNAPSHOT_VERSION],
+                                       sort_keys=True).encode()).hexdigest()
+    try:
+        made = json.loads(record.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        made = {}
+    if wanted and made == {"inputs": inputs, "pictures": {p.name: _sha256(p) for p in wanted}}:
+        return wanted  # up to date: the same frames, and the pictures as they were drawn
     import pyvista as pv
 
     meshes = [(name, frame, pv.read(frame.path)) for name, frame in chosen]
@@ -94,4 +114,5 @@ def render_snapshots(frames: Sequence[SeriesFrame], results: ResultPaths, tray_l
         atomic.write_with(path, lambda tmp, plotter=plotter: plotter.screenshot(str(tmp)))
         plotter.close()
         paths.append(path)
+    atomic.write_json(record, {"inputs": inputs, "pictures": {p.name: _sha256(p) for p in paths}})
     return paths

@@ -267,12 +267,14 @@ def test_a_real_run_end_to_end(finished_run, tmp_path, capsys):
 
 @pytest.mark.liggghts
 def test_a_bin_narrower_than_the_largest_grain_is_bad_input_exit_2(finished_run, tmp_path, capsys):
-    """physics refuses the bin (a DomainError); postprocess says so as bad input, in one line, exit 2."""
+    """The run's planned sizes (run.json) refuse the bin before any dump is read: bad input, one line, exit 2."""
     layout = _copy(finished_run, tmp_path)
     assert main([str(layout.root), "--bin-width-d", "1"]) == 2  # the smoke grains reach 1.2 d
     err = capsys.readouterr().err
-    assert re.fullmatch(r"postprocess: error: bin_width_m = 0\.0003 is not allowed; it must be at least the largest "
-                        r"grain diameter, 0\.00036 m: use a bin width of 2 d or more\n", err), err
+    assert re.fullmatch(r"postprocess: error: --bin-width-d 1 is narrower than the largest grain of \S+, 1\.2 d "
+                        r"\(0\.36 mm, run\.json derived\.grain_diameters_m\): a bin must hold a whole grain; use "
+                        r"--bin-width-d 1\.2 or more \(the default is 2\); nothing was read or written\n", err), err
+    assert not layout.results_folder("bin1d").exists()
 
 
 @pytest.mark.liggghts

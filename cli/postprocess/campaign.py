@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         beside = (f"; options other than the defaults write beside, so {CampaignLayout(args.dir).results_table} "
                   f"is left as it was" if result.variant else "")
-        print(f"wrote {result.table_path} ({len(result.processed)} read, {len(result.reused)} unchanged) and "
+        gone = f", {len(result.kept)} kept whose dumps are gone" if result.kept else ""
+        print(f"wrote {result.table_path} ({len(result.processed)} read, {len(result.reused)} unchanged{gone}) and "
               f"points.csv beside it (seed replicates combined){beside}")
         if result.variant:
             print(f"no report for non-default options: the report shows {CampaignLayout(args.dir).results_table}")

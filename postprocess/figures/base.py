@@ -18,6 +18,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from campaign import atomic
+
 __all__ = ["PAPER_STYLE", "condition_colour", "label_axes", "new_figure", "save_figure"]
 
 #: Line style of the paper's published laws.
@@ -46,14 +48,13 @@ def label_axes(fig: Figure, ax: Axes, xlabel: str, ylabel: str) -> None:
 
 
 def save_figure(fig: Figure, stem: Path | str) -> list[Path]:
-    """Write ``stem.png`` and ``stem.svg`` (text kept as text); return both paths."""
+    """Write ``stem.png`` and ``stem.svg`` (text kept as text), each atomically; return both paths."""
     stem = Path(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     png, svg = stem.with_suffix(".png"), stem.with_suffix(".svg")
-    fig.savefig(png, format="png")
+    atomic.write_with(png, lambda tmp: fig.savefig(tmp, format="png"))
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "campaign"}):
-        fig.savefig(svg, format="svg", metadata={"Date": None})
+        atomic.write_with(svg, lambda tmp: fig.savefig(tmp, format="svg", metadata={"Date": None}))
     return [png, svg]
 
 

@@ -30,6 +30,7 @@ from postprocess.figures.laws import (ConditionPoints, DeepPoint, ZetaSeries, pl
                                     plot_mu_inf_against_i, plot_zeta)
 from postprocess.law.height import PAPER
 from postprocess.figures.spreading import RescaledProfiles, SpreadingSeries, plot_rescaled_profiles, plot_spreading
+from postprocess.pipeline import FAILURE_FLAGS
 from postprocess.spreading import USABLE_FLAGS
 
 FIGURES = ("fig2ab", "fig2c", "fig3a", "fig3b", "fig3c", "fig3d")
@@ -106,7 +107,7 @@ def spreading_series(layout: CampaignLayout, table: pd.DataFrame) -> list[Spread
     out = []
     for _, row in table.iterrows():
         path = layout.results_for_run(str(row["run_id"])).spreading
-        if row["flag"] in ("read_error", "damaged_dump"):  # its files could not be read: spreading.csv is older
+        if row["flag"] in FAILURE_FLAGS:  # its files could not be read or measured: spreading.csv is older
             continue
         if not path.is_file() or not math.isfinite(float(row["amplitude_m"])):
             continue

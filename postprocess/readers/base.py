@@ -181,7 +181,7 @@ def table_of(arrays: dict[str, np.ndarray], columns: Sequence[str] | None, path:
         if dtype is np.int64 and values.dtype.kind == "f":
             if not np.all(np.isfinite(values)) or np.any(values != np.round(values)):
                 raise ReadError(f"dump {path}: column {name!r} should hold whole numbers but holds "
-                                f"{values[~(np.isfinite(values) & (values == np.round(values)))][0]!r}; "
+                                f"{float(values[~(np.isfinite(values) & (values == np.round(values)))][0]):.6g}; "
                                 f"the file is damaged")
         data[name] = np.array(values, dtype=dtype)  # a copy the frame owns, native byte order
     return pd.DataFrame(data, copy=False)

@@ -51,3 +51,28 @@ def spreading_campaign(factory: pytest.TempPathFactory) -> CampaignLayout:
 def spread(tmp_path_factory: pytest.TempPathFactory, tmp_path: Path) -> CampaignLayout:
     """A fresh copy, for one test, of two finished and postprocessed smoke runs (each with a mu_eff)."""
     return copy_campaign(spreading_campaign(tmp_path_factory), tmp_path)
+
+
+def rows(layout: CampaignLayout, table: Path | None = None) -> "pd.DataFrame":
+    """runs.csv (or ``table``) indexed by run id."""
+    import pandas as pd
+
+    return pd.read_csv(table or layout.results_table).set_index("run_id")
+
+
+def edit_frame(path: Path, edit) -> Path:
+    """Rewrite one text dump frame: ``edit(header, atoms, names)`` gets its 9 header lines, its atom lines (each a
+    list of cells) and the column names, and returns the new (header, atoms); NUMBER OF ATOMS is left as
+    ``edit`` sets it."""
+    lines = path.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    names = lines[start].split()[2:]
+    header, atoms = edit(lines[: start + 1], [line.split() for line in lines[start + 1:]], names)
+    path.write_text("\n".join(header + [" ".join(cells) for cells in atoms]) + "\n")
+    return path
+
+
+def results_bytes(layout: CampaignLayout) -> dict[str, bytes]:
+    """Every file under results/ (relative path -> bytes)."""
+    return {str(p.relative_to(layout.results_dir)): p.read_bytes() for p in sorted(layout.results_dir.rglob("*"))
+            if p.is_file()}
