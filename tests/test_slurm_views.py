@@ -95,7 +95,7 @@ def test_details_name_the_task_state_reason_and_exit():
 def test_parse_sbatch_job_id():
     assert parse_sbatch_job_id("12\n") == "12"
     assert parse_sbatch_job_id("12;cluster\n") == "12"
-    with pytest.raises(RunError, match="not a job id"):
+    with pytest.raises(RunError, match="holds no job id"):
         parse_sbatch_job_id("sbatch: error: Batch job submission failed\n")
 
 

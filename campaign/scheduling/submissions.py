@@ -4,9 +4,11 @@ Every job array a ``campaign submit`` queues is one :class:`Submission` (a submi
 runs into several arrays records several, one per array, each as soon as it is queued): which runs
 it holds (manifest row -> run id), its ``offset`` (task index = row - offset, see
 :mod:`campaign.scheduling.chunks`), the arrays it was queued to start after (``after``: the throttle across
-the campaign), and when ``campaign cancel`` cancelled it. The file is rewritten atomically, under a
-short lock, on every change; ``campaign status`` reads it to ask each scheduler about its jobs
-(:meth:`campaign.scheduling.backends.base.Scheduler.views`).
+the campaign), and when ``campaign cancel`` cancelled it: the time, and the number of that cancel in the
+file's own sequence (``cancel_sequence``, one more at each cancel), which a submit compares to tell a cancel
+made while it queued arrays from one made before it started, even in the same second. The file is rewritten
+atomically, under a short lock, on every change; ``campaign status`` reads it to ask each scheduler about its
+jobs (:meth:`campaign.scheduling.backends.base.Scheduler.views`).
 """
 from __future__ import annotations
 
@@ -21,11 +23,12 @@ from campaign import atomic
 from campaign.errors import LayoutError
 from campaign.layout import CampaignLayout
 
-__all__ = ["SCHEMA", "Submission", "mark_cancelled", "next_submission_number", "read_submissions",
-           "record_submission"]
+__all__ = ["SCHEMA", "Submission", "cancel_sequence", "mark_cancelled", "next_submission_number",
+           "read_submissions", "record_submission"]
 
-#: 2 added ``offset``, ``after`` and ``cancelled_at`` (a record of schema 1 reads with their defaults)
-SCHEMA = 2
+#: 2 added ``offset``, ``after`` and ``cancelled_at``; 3 ``cancelled_seq`` and the file's ``cancel_sequence`` (a
+#: record of an older schema reads with their defaults: cancels before it count as made before any submit)
+SCHEMA = 3
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,8 @@ class Submission:
     offset: int = 0
     after: list[str] = field(default_factory=list)
     cancelled_at: str = ""
+    #: which cancel of the file's sequence cancelled it (0: not cancelled, or before schema 3)
+    cancelled_seq: int = 0
 
     def task_index(self, row: int) -> int:
         """The scheduler's task index of manifest ``row`` in this array."""
@@ -58,24 +63,37 @@ class Submission:
                    script=str(obj.get("script", "")), submitted_at=str(obj.get("submitted_at", "")),
                    tasks={int(k): str(v) for k, v in obj["tasks"].items()}, options=dict(obj.get("options", {})),
                    offset=int(obj.get("offset", 0)), after=[str(a) for a in obj.get("after", [])],
-                   cancelled_at=str(obj.get("cancelled_at", "")))
+                   cancelled_at=str(obj.get("cancelled_at", "")), cancelled_seq=int(obj.get("cancelled_seq", 0)))
 
 
-def read_submissions(layout: CampaignLayout) -> list[Submission]:
-    """The recorded submissions, oldest first (none if ``scheduler.json`` does not exist)."""
+def _read(layout: CampaignLayout) -> tuple[list[Submission], int]:
+    """The recorded submissions, oldest first, and the number of cancels recorded (none if no ``scheduler.json``)."""
     try:
         doc = json.loads(layout.scheduler.read_text(encoding="utf-8"))
-        return [Submission.from_json(s) for s in doc["submissions"]]
+        submissions = [Submission.from_json(s) for s in doc["submissions"]]
+        return submissions, int(doc.get("cancel_sequence", max((s.cancelled_seq for s in submissions), default=0)))
     except FileNotFoundError:
-        return []
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        return [], 0
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
         raise LayoutError(f"{layout.scheduler} is not a record of submissions ({exc}); it is written atomically, "
                           f"so something else changed it: restore it or delete it (the scheduler's view of "
                           f"those jobs is then lost)") from exc
 
 
-def _write(layout: CampaignLayout, submissions: list[Submission]) -> None:
-    atomic.write_json(layout.scheduler, {"schema": SCHEMA, "submissions": [s.to_json() for s in submissions]})
+def read_submissions(layout: CampaignLayout) -> list[Submission]:
+    """The recorded submissions, oldest first (none if ``scheduler.json`` does not exist)."""
+    return _read(layout)[0]
+
+
+def cancel_sequence(layout: CampaignLayout) -> int:
+    """How many cancels ``scheduler.json`` records: a submit notes it when it starts, and a cancel recorded later
+    has a larger ``cancelled_seq`` (a sequence, not the clock: two commands in one second are told apart)."""
+    return _read(layout)[1]
+
+
+def _write(layout: CampaignLayout, submissions: list[Submission], sequence: int) -> None:
+    atomic.write_json(layout.scheduler, {"schema": SCHEMA, "cancel_sequence": sequence,
+                                         "submissions": [s.to_json() for s in submissions]})
 
 
 def _record_lock(layout: CampaignLayout) -> FileLock:
@@ -86,14 +104,19 @@ def _record_lock(layout: CampaignLayout) -> FileLock:
 def record_submission(layout: CampaignLayout, submission: Submission) -> None:
     """Append ``submission`` to ``scheduler.json`` (rewritten atomically)."""
     with _record_lock(layout):
-        _write(layout, [*read_submissions(layout), submission])
+        submissions, sequence = _read(layout)
+        _write(layout, [*submissions, submission], sequence)
 
 
 def mark_cancelled(layout: CampaignLayout, job_ids: Collection[str], at: str) -> list[Submission]:
-    """Record that the arrays ``job_ids`` were cancelled at ``at`` (UTC ISO time); return the updated records."""
+    """Record that the arrays ``job_ids`` were cancelled at ``at`` (UTC ISO time), as the next cancel of the file's
+    sequence; return the updated records."""
     with _record_lock(layout):
-        submissions = [replace(s, cancelled_at=at) if s.job_id in job_ids else s for s in read_submissions(layout)]
-        _write(layout, submissions)
+        submissions, sequence = _read(layout)
+        sequence += 1
+        submissions = [replace(s, cancelled_at=at, cancelled_seq=sequence) if s.job_id in job_ids else s
+                       for s in submissions]
+        _write(layout, submissions, sequence)
     return [s for s in submissions if s.job_id in job_ids]
 
 

@@ -127,7 +127,8 @@ class SubmitResult:
         if self.dry_run:
             arrays = "" if self.planned_arrays < 2 else f" in {self.planned_arrays} job arrays"
             return f"dry run: {len(self.run_ids)} run(s) would be submitted{arrays} ({tally}); nothing was queued"
-        left = (f"; {len(self.left)} run(s) not queued yet stay planned: campaign submit {layout.root} queues them"
+        again = f"campaign submit {layout.root}{' --only-failed' if only_failed else ''}"
+        left = (f"; {len(self.left)} run(s) not queued yet stay as they were: {again} queues them"
                 if self.left else "")
         if not self.submissions:
             return f"nothing queued{left}"

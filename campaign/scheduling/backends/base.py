@@ -19,7 +19,8 @@ would be one more module) fills in:
   ``programs`` (the commands it needs on PATH);
 - :meth:`Scheduler.directives`: the header lines of one array's script;
 - :meth:`Scheduler.submit_command` and :meth:`Scheduler.parse_job_id`: how a script is queued (to
-  start after other arrays) and where the job id is in the answer;
+  start after other arrays) and where the job id is in the answer (and :meth:`Scheduler.find_job_words`: how to
+  find a job queued whose id the answer did not hold);
 - :meth:`Scheduler.limits` and :meth:`Scheduler.check`: the site's limits, read and checked before
   anything is written or queued;
 - :meth:`Scheduler.views`: what the scheduler says of the recorded jobs, for ``campaign status``;
@@ -44,8 +45,8 @@ from campaign.errors import RunError
 from campaign.scheduling.jobscript import JobScript, campaign_command, render_job_script, task_command, task_indices
 from campaign.layout import CampaignLayout
 from campaign.running.hosts import utc_now
-from campaign.scheduling.submissions import (Submission, mark_cancelled, next_submission_number, read_submissions,
-                                  record_submission)
+from campaign.scheduling.submissions import (Submission, cancel_sequence, mark_cancelled, next_submission_number,
+                                             read_submissions, record_submission)
 
 __all__ = ["JobArray", "PreparedArray", "ROOM_POLL_S", "Scheduler", "SchedulerView", "SubmitPlan"]
 
@@ -204,7 +205,7 @@ class Scheduler(ABC):
         plan = self.prepare(layout, run_ids, options)
         self.check(layout, plan)
         layout.job_logs_dir.mkdir(parents=True, exist_ok=True)  # schedulers do not create output folders
-        started = utc_now()
+        started = cancel_sequence(layout)  # a cancel recorded after this one is a cancel made meanwhile
         earlier: list[Submission] = []
         if plan.throttle is not None:
             mine = [s for s in read_submissions(layout) if s.backend == self.name]
@@ -241,7 +242,15 @@ class Scheduler(ABC):
                                f"queues them. If a limit on your queued jobs refused it, give that limit as "
                                f"--max-submit-jobs N, and campaign submit waits for room") from exc
             array = prepared.array
-            submission = Submission(backend=self.name, job_id=self.parse_job_id(answer.stdout), number=prepared.number,
+            try:
+                job_id = self.parse_job_id(answer.stdout)
+            except RunError as exc:  # queued, maybe, but not recorded: say so, and how to find it
+                earlier = (f"; the {len(recorded)} job array(s) queued before it are recorded "
+                           f"({', '.join(s.job_id for s in recorded)})" if recorded else "")
+                raise RunError(f"{exc}; a job may be queued all the same for jobs/submit-{prepared.number}.sh, and "
+                               f"it is not recorded in {layout.scheduler} (so campaign cancel cannot reach it, and "
+                               f"its runs stay planned): {self.find_job_words(layout)}{earlier}") from exc
+            submission = Submission(backend=self.name, job_id=job_id, number=prepared.number,
                                     script=str(path.relative_to(layout.root)), submitted_at=submitted_at,
                                     tasks=array.tasks, options=asdict(array.options), offset=array.offset,
                                     after=[s.job_id for s in after])
@@ -252,7 +261,7 @@ class Scheduler(ABC):
                 f"{self.describe_array(plan, prepared, [s.job_id for s in recorded])}")
         return recorded
 
-    def _room(self, layout: CampaignLayout, plan: SubmitPlan, prepared: PreparedArray, limit: int, started: str,
+    def _room(self, layout: CampaignLayout, plan: SubmitPlan, prepared: PreparedArray, limit: int, started: int,
               say: Report, wait: bool) -> bool:
         """Whether ``prepared`` may be queued now under ``limit`` jobs of the user's, waiting here for room
         if ``wait``; False if it may not (no wait, Ctrl-C, or a ``campaign cancel`` since ``started``)."""
@@ -285,9 +294,11 @@ class Scheduler(ABC):
                 return False
 
     @staticmethod
-    def _cancelled_since(layout: CampaignLayout, started: str) -> bool:
-        """Whether ``campaign cancel`` cancelled an array of the campaign since ``started`` (UTC ISO time)."""
-        return any(s.cancelled_at and s.cancelled_at >= started for s in read_submissions(layout))
+    def _cancelled_since(layout: CampaignLayout, started: int) -> bool:
+        """Whether ``campaign cancel`` cancelled an array of the campaign after the cancel numbered ``started`` in
+        ``scheduler.json``'s sequence (:func:`~campaign.scheduling.submissions.cancel_sequence`): a sequence, not
+        the clock, so a cancel just before a submit in the same second is not taken for one made meanwhile."""
+        return cancel_sequence(layout) > started
 
     def cancel(self, layout: CampaignLayout) -> list[Submission]:
         """Cancel every recorded array of this scheduler still in the queue, and record it; return those arrays."""
@@ -328,6 +339,10 @@ class Scheduler(ABC):
     @abstractmethod
     def parse_job_id(self, stdout: str) -> str:
         """The job id in the output of :meth:`submit_command`."""
+
+    def find_job_words(self, layout: CampaignLayout) -> str:
+        """How to find and cancel a job of this campaign the scheduler queued without telling its id."""
+        return "look in your queue for it and cancel it before you submit again"
 
     @abstractmethod
     def views(self, layout: CampaignLayout) -> dict[str, SchedulerView]:

@@ -139,13 +139,23 @@ def sbatch_directives(*, name: str, array: str, ranks: int, workdir: Path, logs:
     return [shell_quote(w) for w in words]
 
 
+_SUBMITTED = re.compile(r"\bSubmitted batch job (\d+)\b")
+_PARSABLE = re.compile(r"^(\d+)(;\S+)?$")
+
+
 def parse_sbatch_job_id(stdout: str) -> str:
-    """The job id from ``sbatch --parsable`` (``12`` or ``12;cluster``)."""
-    first = stdout.strip().splitlines()[0] if stdout.strip() else ""
-    job_id = first.split(";", 1)[0].strip()
-    if not job_id.isdigit():
-        raise RunError(f"sbatch --parsable printed {stdout.strip()!r}, not a job id; see the sbatch messages above")
-    return job_id
+    """The job id in what sbatch printed: ``sbatch --parsable``'s ``12`` or ``12;cluster`` on a line of its own, or
+    ``Submitted batch job 12`` (a site's wrapper that drops --parsable), wherever it is among the lines a
+    wrapper prints around it; a :class:`~campaign.errors.RunError` when no line holds one."""
+    submitted = _SUBMITTED.search(stdout)
+    if submitted:
+        return submitted.group(1)
+    bare = [m.group(1) for m in (_PARSABLE.match(line.strip()) for line in stdout.splitlines()) if m]
+    if bare:
+        return bare[-1]  # --parsable's answer is sbatch's last line; a banner comes before it
+    shown = stdout.strip()[:300] or "nothing"
+    raise RunError(f"sbatch exited with 0 but printed {shown!r}, which holds no job id (neither a line of digits, "
+                   f"as sbatch --parsable prints, nor 'Submitted batch job N')")
 
 
 # --- pure parsers of SLURM's view ------------------------------------------------------------------
@@ -304,6 +314,11 @@ class SlurmBackend(Scheduler):
 
     def parse_job_id(self, stdout: str) -> str:
         return parse_sbatch_job_id(stdout)
+
+    def find_job_words(self, layout: CampaignLayout) -> str:
+        name = job_name(layout)
+        return (f"find it with `squeue --user=$USER --name={name}` and cancel it with `scancel --user=$USER "
+                f"--name={name}` before you submit again")
 
     def limits(self, options: SubmitOptions) -> ArrayLimits:
         """MaxArraySize and max_array_tasks from ``scontrol show config``; the user's MaxSubmitJobs from the
