@@ -2,7 +2,8 @@
 library function, nothing more.
 
 ``main(argv)`` is callable from tests and returns the exit code: 0 success, 1 a run failed,
-2 bad input (a :class:`~campaign.errors.SpecError` or :class:`~campaign.errors.LayoutError`).
+2 bad input (a :class:`~campaign.errors.SpecError` or :class:`~campaign.errors.LayoutError`), 130 stopped
+by Ctrl-C (one line, no traceback).
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from campaign.errors import CampaignError
-from campaign.exits import exit_with
+from campaign.exits import exit_with, stopped
 from cli.campaign import cancel, init, ladder, plan, predict, run, status, submit
 
 #: the subcommands, in the order ``campaign --help`` lists them; each module has ``register(sub)``
@@ -34,6 +35,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except (CampaignError, OSError) as exc:  # OSError: `campaign status DIR | head`, a path that cannot be used
         return exit_with(f"campaign {args.command}", exc)
+    except KeyboardInterrupt:  # `campaign run` stops its runs itself; any other command ends here, in one line
+        return stopped(f"campaign {args.command}")
 
 
 __all__ = ["main"]

@@ -5,8 +5,9 @@
     postprocess profiles FILE.csv --amplitude-mm A --frequency-hz F --out OUT [--grain-diameter-um 300]
     postprocess DIR ...            (the same as ``postprocess campaign DIR ...``: campaign is the default)
 
-``main(argv)`` is callable from tests and returns the exit code: 0 success, 2 bad input (one line
-on stderr naming what is wrong and what to do).
+``main(argv)`` is callable from tests and returns the exit code: 0 success, 1 a result could not be
+written (a full disk), 2 bad input (one line on stderr naming what is wrong and what to do), 130 stopped
+by Ctrl-C (one line, no traceback).
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from campaign.errors import CampaignError
-from campaign.exits import exit_with
+from campaign.exits import exit_with, stopped
 from cli.postprocess import campaign, profiles
 
 #: The subcommand an argument list that names none runs (``postprocess DIR``).
@@ -76,6 +77,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except (CampaignError, OSError) as exc:  # OSError: a closed pipe, a path that cannot be used
         return exit_with(prog, exc)
+    except KeyboardInterrupt:
+        return stopped(prog, "every result file written so far is whole (each write is atomic) and runs.csv is as "
+                             "the last finished postprocess left it")
 
 
 __all__ = ["DEFAULT_COMMAND", "main"]
