@@ -375,6 +375,9 @@ class CampaignLayout:
 
     def require(self) -> "CampaignLayout":
         """Raise :class:`LayoutError` unless this folder holds a planned campaign."""
+        if self.root.exists() and not self.root.is_dir():
+            raise LayoutError(f"{self.root} is a file, not a campaign folder; give the folder that `campaign plan "
+                              f"SPEC.toml --out DIR` wrote")
         if not self.manifest.is_file():
             raise LayoutError(f"{self.root} is not a planned campaign (no {MANIFEST}); "
                               f"run `campaign plan SPEC.toml --out {self.root}` first")

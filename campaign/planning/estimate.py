@@ -5,7 +5,10 @@
 which a campaign is more likely a slip (``frames_per_period = 100`` at 200 Hz for 1000 s: 2e7 dump
 files) than a plan, and each is one a shared machine or a cluster quota notices. A plan whose dumps
 would not fit the free space of the disk it is planned on is refused the same way. Before a grid is
-built, :func:`check_memory` refuses one whose planning would not fit in memory (never overridden).
+built, :func:`check_memory` refuses one whose planning would not fit in memory (never overridden), and
+:func:`check_grid_size` one whose number of runs alone passes a limit (counted from the grid's axes: every run is
+a folder of :data:`RUN_FOLDER_FILES` files and at least one dump frame), so that a grid of a million runs is
+refused at once instead of after building every run's scene.
 
 Measured on the demo scene (891 grains, LIGGGHTS 3.8 ``dump custom`` with 10 columns at its default 6
 significant digits): 96 bytes per grain per frame and a 158-byte header; screen, log, deck, run.json
@@ -122,6 +125,29 @@ def check_limits(totals: PlanTotals, folder: Path, yes: bool) -> None:
                         f"as it is")
 
 
+def check_grid_size(n_runs: int, folder: Path, yes: bool, source: str) -> None:
+    """Raise :class:`SpecError`, unless ``yes``, before any run is built, when ``n_runs`` runs (the product of the
+    grid's axes) pass a limit of :func:`check_limits` whatever each run holds: each is at least a folder of
+    :data:`RUN_FOLDER_FILES` files, :data:`RUN_FOLDER_BYTES` and one dump frame."""
+    if yes:
+        return
+    least = PlanTotals(runs=n_runs, dump_files=n_runs, other_files=n_runs * RUN_FOLDER_FILES,
+                       other_bytes=float(n_runs) * RUN_FOLDER_BYTES)
+    free = free_bytes(folder)
+    over = []
+    if least.files > MAX_FILES:
+        over.append(f"at least {least.files:,} files (each run is a folder of {RUN_FOLDER_FILES} files and at least "
+                    f"one dump frame; limit {MAX_FILES:,})")
+    if least.bytes > min(MAX_BYTES, free):
+        over.append(f"at least {size_words(least.bytes)} (limit {size_words(MAX_BYTES)}; {size_words(free)} free on "
+                    f"the disk of {folder})")
+    if over:
+        most = max(1, min(MAX_FILES // (RUN_FOLDER_FILES + 1), int(min(MAX_BYTES, free) // RUN_FOLDER_BYTES)))
+        raise SpecError(f"{source}: the grid holds {n_runs:,} runs, which would need {'; '.join(over)}, counted from "
+                        f"its axes before any run was built; nothing was written: use fewer grid values (at most "
+                        f"about {most:,} runs), or pass --yes to plan it as it is")
+
+
 def available_memory_bytes() -> float:
     """Memory this process may still take: the system's available memory, or less under an address-space
     limit (``ulimit -v``, a batch system's cap)."""
@@ -150,5 +176,5 @@ def check_memory(n_runs: int, source: str) -> None:
                         f"more memory")
 
 
-__all__ = ["MAX_BYTES", "MAX_CORE_HOURS", "MAX_FILES", "PlanTotals", "check_limits", "check_memory",
-           "frames_of", "size_words"]
+__all__ = ["MAX_BYTES", "MAX_CORE_HOURS", "MAX_FILES", "PlanTotals", "check_grid_size", "check_limits",
+           "check_memory", "frames_of", "size_words"]

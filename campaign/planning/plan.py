@@ -24,7 +24,7 @@ from campaign import __version__
 from campaign.atomic import Replacement, write_if_changed, write_json
 from campaign.planning.throughput import measured_throughput
 from campaign.running.claims import claim_lock
-from campaign.planning.estimate import PlanTotals, check_limits, check_memory, frames_of, size_words
+from campaign.planning.estimate import PlanTotals, check_grid_size, check_limits, check_memory, frames_of, size_words
 from campaign.layout import BASAL, DUMP_PATTERN, TRAY_MESHES, CampaignLayout, deck_sha256
 from campaign.errors import LayoutError, SpecError
 from campaign.planning.assumed_friction import expected_friction, measured_runs
@@ -220,7 +220,8 @@ def plan_spec(spec: Spec | Mapping[str, Any], out_dir: Path, *, yes: bool = Fals
     spec file's TOML reads as: top-level keys, ``[grid]``, optionally ``[ladder]``; checked as a file would be,
     its errors naming ``source``). ``spec_path`` is the file it was read from, if any: a plan never writes over
     it. Raises :class:`SpecError` before anything is written for a bad spec, a grid too large for memory, or,
-    unless ``yes``, a plan above the limits of :mod:`campaign.planning.estimate` (files, bytes, core-hours).
+    unless ``yes``, a plan above the limits of :mod:`campaign.planning.estimate` (files, bytes, core-hours; a
+    grid whose number of runs alone passes one is refused before any run is built).
     """
     if not isinstance(spec, Spec):
         spec = parse_spec(dict(spec), source=source)
@@ -228,6 +229,7 @@ def plan_spec(spec: Spec | Mapping[str, Any], out_dir: Path, *, yes: bool = Fals
     if Path(out_dir).exists() and not Path(out_dir).is_dir():
         raise SpecError(f"--out {out_dir} is a file, not a campaign folder; choose a folder (it is created if missing)")
     check_memory(spec.n_runs(), where)
+    check_grid_size(spec.n_runs(), Path(out_dir), yes, where)
     layout = CampaignLayout(out_dir)
     throughput = measured_throughput(layout)
     summary = PlanSummary(out_dir=Path(out_dir), runs=[])

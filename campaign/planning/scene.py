@@ -32,6 +32,11 @@ BASAL_SAMPLES_PER_PERIOD = 32
 #: After a pre-compaction stage the layer rests this long in the box before release: its kinetic energy falls
 #: about 10x per 0.01 s (notes/issue11-findings.md section 4).
 PRECOMPACTION_REST_S = 0.02
+#: The paper's regime, beyond which the planner warns: its tray reaches a = 1 mm at 15-30 Hz, so Gamma = a w^2/g
+#: up to 3.6; and its layers are shallow, H much smaller than the box width W (0.06 at the production default
+#: S = 90 mm2 in 40 mm): a layer released taller than half its width is a column collapsing, not a layer spreading.
+PAPER_GAMMA_MAX = 1e-3 * (2.0 * math.pi * 30.0) ** 2 / G
+MAX_SHALLOW_ASPECT = 0.5
 
 
 def to_si(params: dict[str, Any]) -> dict[str, Any]:
@@ -216,6 +221,17 @@ def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, n
     if layer_h < 2.0 * d:
         notes.warnings.append(f"layer mean height {layer_h / d:.2f} d (< 2 d): a thin layer, where the depth-averaged "
                               f"spreading law is not expected to hold")
+    domain_x = tray + 2.0 * (4.0 * si["amplitude_m"] + 2.0 * d_max)  # the x extent of _box's domain
+    if layer_h > domain_x:
+        raise SpecError(f"section_mm2 = {params['section_mm2']:g} mm2 in box_width_mm = {params['box_width_mm']:g} mm "
+                        f"is a layer {layer_h:.3g} m tall (S / box width), taller than the simulation domain is wide "
+                        f"({domain_x * 1e3:.4g} mm: the tray and its margins): it cannot spread as a layer; allowed: "
+                        f"section_mm2 <= {domain_x * lx * 1e6:.4g} mm2 for this box and tray (a wider box_width_mm "
+                        f"or a longer tray_length_mm allows more)")
+    if layer_h > MAX_SHALLOW_ASPECT * lx:
+        notes.warnings.append(f"the layer is released {layer_h / lx:.3g} times as tall as it is wide (H/W = S / "
+                              f"box_width^2; above {MAX_SHALLOW_ASPECT:g}): a column collapsing rather than the "
+                              f"paper's shallow layer, whose spreading law assumes H much smaller than W")
     if lx < 5.0 * d_max:
         raise SpecError(f"box_width_mm = {params['box_width_mm']:g} mm is under 5 of the largest grains "
                         f"({5 * d_max * 1e3:.3g} mm); allowed box_width_mm >= {5 * d_max * 1e3:.3g} mm")
@@ -232,6 +248,9 @@ def _check_geometry(params: dict[str, Any], si: dict[str, Any], sizes: _Sizes, n
 def _check_spreading(si: dict[str, Any], gamma: float, friction: ExpectedFriction, notes: _Notes) -> None:
     """Warn when the slider model predicts no spreading at the expected mu_eff, or the shaking is too short."""
     notes.choices["expected_mu"] = f"the warnings assume {friction.describe()}"
+    if gamma > PAPER_GAMMA_MAX:
+        notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3g}, beyond the paper's {PAPER_GAMMA_MAX:.2g} (a up to 1 mm "
+                              f"at 15-30 Hz): the slider model and the W^3 law are untested there")
     if gamma <= friction.mu:
         notes.warnings.append(f"Gamma = a w^2/g = {gamma:.3f} <= {friction.describe()}: the slider model predicts "
                               f"no spreading (beta = 0); the run will measure only mu >= Gamma")

@@ -302,7 +302,7 @@ def read_toml(path: Path, what: str, how_to_write: str) -> dict[str, Any]:
     """The TOML document in ``path``; a :class:`SpecError` naming ``what`` (``spec file``, ``cluster profile``)
     and the file otherwise, with ``how_to_write`` one when it does not exist."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows editors) is not part of the TOML
     except FileNotFoundError as exc:
         raise SpecError(f"{what} {path} does not exist; {how_to_write}") from exc
     except UnicodeDecodeError as exc:

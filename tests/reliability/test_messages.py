@@ -26,6 +26,7 @@ from campaign.running.thermo import ThermoTail
 from campaign.running.recovery import read_state
 from campaign.running.verdict import judge
 from conftest import SHORT_SMOKE, plan_smoke
+from probes import spread  # noqa: F401 (fixture)
 from specs import write_spec
 
 
@@ -143,3 +144,49 @@ def test_a_holder_record_left_half_written_by_a_killed_runner_is_swept_under_the
     with claim_lock(layout, what="test"):
         assert holder.exists()
     assert not stale.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+# --- issue 23, item 9 ----------------------------------------------------------------------------------------
+
+@pytest.mark.liggghts
+def test_a_number_in_a_message_is_written_as_a_number(spread):
+    """A NaN in a dump was reported as 'x = np.float64(nan)'."""
+    from cli.postprocess import main as postprocess
+    from probes import edit_frame, rows
+
+    bad, _good = spread.run_ids()
+
+    def nan_x(header, atoms, names):
+        atoms[0][names.index("x")] = "nan"
+        return header, atoms
+
+    edit_frame(spread.run(bad).dump_files()[10], nan_x)
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
+    reason = rows(spread).loc[bad, "reason"]
+    assert "1 grain(s) with x = nan (first at atom line 1)" in reason and "np." not in reason
+
+
+@pytest.mark.parametrize("command", [["postprocess"], ["status"], ["run"], ["submit", "--dry-run"], ["predict"]])
+def test_a_file_given_for_a_campaign_folder_is_called_a_file(tmp_path, capsys, command):
+    """'does not exist' was said of a path that is a file."""
+    from cli.postprocess import main as postprocess
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text("preset = 'smoke'\n")
+    if command == ["postprocess"]:
+        assert postprocess([str(spec)]) == 2
+    else:
+        assert campaign([command[0], str(spec), *command[1:]]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(rf"\S+( \w+)?: error: {re.escape(str(spec))} is a file, not a campaign folder; give the folder "
+                        rf"\S+.*wrote\n", err), err
+    assert "does not exist" not in err
+
+
+def test_a_spec_with_a_byte_order_mark_is_read(tmp_path, capsys):
+    """A spec saved by an editor that writes a UTF-8 BOM was refused as invalid TOML at line 1, column 1."""
+    spec = write_spec(tmp_path, {"amplitude_mm": [0.39], "frequency_hz": [28], "section_mm2": [10]}, **SHORT_SMOKE)
+    spec.write_bytes(b"\xef\xbb\xbf" + spec.read_bytes())
+    assert campaign(["plan", str(spec), "--out", str(tmp_path / "camp")]) == 0
+    assert "not valid TOML" not in capsys.readouterr().err
+    assert CampaignLayout(tmp_path / "camp").run_ids()

@@ -150,3 +150,54 @@ def test_every_limit_is_named_and_yes_plans_past_them(tmp_path):
         check_limits(totals, tmp_path, yes=False)
     check_limits(totals, tmp_path, yes=True)
     check_limits(PlanTotals(runs=3, core_seconds=3600 * 9_000, dump_files=10), tmp_path, yes=False)
+
+
+# --- issue 23, items 8 and 9 ----------------------------------------------------------------------------------
+
+def test_a_grid_of_a_million_runs_is_refused_from_its_axes_before_any_run_is_built(tmp_path, capsys, monkeypatch):
+    """Issue 23, item 8: a 1e6-run grid was refused only after 96 s of building every run's scene, printing nothing."""
+    import time
+
+    from campaign.planning import estimate
+
+    monkeypatch.setattr(estimate, "available_memory_bytes", lambda: 1e12)  # this machine could hold it
+    spec = write_spec(tmp_path, {"amplitude_mm": [round(0.1 + 0.004 * i, 6) for i in range(1000)],
+                                 "frequency_hz": [28], "section_mm2": [10], "seed": list(range(1000))},
+                      **SHORT_SMOKE)
+    cpu = time.process_time()
+    assert campaign(["plan", str(spec), "--out", str(tmp_path / "camp")]) == 2
+    assert time.process_time() - cpu < 5, "refused from the axes, not after building a million scenes"
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"campaign plan: error: \S+: the grid holds 1,000,000 runs, which would need at least "
+                        r"6,000,000 files \(each run is a folder of 5 files and at least one dump frame; limit "
+                        r"1,000,000\), counted from its axes before any run was built; nothing was written: use fewer "
+                        r"grid values \(at most about 166,666 runs\), or pass --yes to plan it as it is\n", err), err
+    assert not (tmp_path / "camp").exists()
+
+
+def test_a_layer_taller_than_the_domain_is_refused(tmp_path, capsys):
+    """Issue 23, item 9: S = 10,000 mm2 in the smoke's 8 mm box (a layer 1.25 m tall) was planned with only a
+    settling warning."""
+    spec = write_spec(tmp_path, {"amplitude_mm": [5], "frequency_hz": [200], "section_mm2": [10000]}, preset="smoke")
+    assert campaign(["plan", str(spec), "--out", str(tmp_path / "camp")]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"campaign plan: error: section_mm2 = 10000 mm2 in box_width_mm = 8 mm is a layer 1\.25 m tall "
+                        r"\(S / box width\), taller than the simulation domain is wide \(71\.44 mm: the tray and its "
+                        r"margins\): it cannot spread as a layer; allowed: section_mm2 <= 571\.5 mm2 for this box and "
+                        r"tray \(a wider box_width_mm or a longer tray_length_mm allows more\)\n", err), err
+    assert not (tmp_path / "camp").exists()
+
+
+def test_a_plan_outside_the_papers_regime_is_warned_of(tmp_path, capsys):
+    """Issue 23, item 9: Gamma = 805 and a layer as tall as it is wide were planned without a word on either."""
+    spec = write_spec(tmp_path, {"amplitude_mm": [5], "frequency_hz": [200], "section_mm2": [60]}, preset="smoke")
+    assert campaign(["plan", str(spec), "--out", str(tmp_path / "camp")]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"warning: \S+: the layer is released 0\.937 times as tall as it is wide \(H/W = S / "
+                     r"box_width\^2; above 0\.5\): a column collapsing rather than the paper's shallow layer", err), err
+    assert re.search(r"warning: \S+: Gamma = a w\^2/g = 805, beyond the paper's 3\.6 \(a up to 1 mm at 15-30 Hz\): "
+                     r"the slider model and the W\^3 law are untested there", err), err
+    smoke = write_spec(tmp_path, SMOKE_GRID, name="smoke.toml", preset="smoke")
+    assert campaign(["plan", str(smoke), "--out", str(tmp_path / "smoke")]) == 0
+    err = capsys.readouterr().err
+    assert "as tall as it is wide" not in err and "beyond the paper's" not in err
