@@ -4,29 +4,37 @@ Hypothesis writes arbitrary state.json, run.json, manifest.csv and spec files (a
 bytes, and documents shaped like the real ones with values of every type), and every command that reads
 them must end with an exit code and at most one error line: status, run (with liggghts off PATH, so
 nothing starts), predict, postprocess, plan. The dump readers are fuzzed in tests/test_readers.py.
+
+Issue 23: hypothesis damages the dumps of one run of two (radii, grain counts, ids, steps, NaN, a file cut
+short, bytes overwritten), and postprocess must end cleanly with the other run's row unchanged.
 """
 from __future__ import annotations
 
 import contextlib
 import io
 import json
+import math
 import os
 import shutil
 import string
 from collections.abc import Iterator
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from cli.campaign import main as campaign
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import PARAMETERS
 from campaign.running.state import RunState
+from postprocess.pipeline import FAILURE_FLAGS, process_campaign
+from postprocess.spreading import FLAGS
 from conftest import plan_smoke
 from cli.postprocess import main as postprocess
+from probes import spreading_campaign
 
 pytestmark = pytest.mark.liggghts
 #: ``CAMPAIGN_FUZZ_EXAMPLES=2000`` hunts longer, with new random inputs each time; by default the suite runs the
@@ -182,3 +190,98 @@ def test_any_spec_ends_plan_cleanly(tmp_path, content):
     shutil.rmtree(out, ignore_errors=True)
     ends_cleanly(campaign, ["plan", str(spec), "--out", str(out)])
     shutil.rmtree(out, ignore_errors=True)
+
+
+# --- issue 23: one run's dumps damaged, the other run's row unchanged -------------------------------------------
+
+NUMBER_TEXT = st.sampled_from(["nan", "-nan", "inf", "-inf", "0", "-0", "1e308", "-1e308", "1e-300", "0.01", "-1",
+                               "2147483648", "9223372036854775808", "1.5", "x", ""]) | \
+    st.floats().map(repr) | st.integers(-2**70, 2**70).map(str)
+DUMP_DAMAGE = st.one_of(
+    st.tuples(st.just("cell"), st.sampled_from(["id", "type", "x", "y", "z", "radius", "vx", "mass"]),
+              st.integers(0, 400), NUMBER_TEXT),
+    st.tuples(st.just("count"), st.integers(0, 400), st.sampled_from(["as_written", "as_before", "any"]),
+              st.integers(-5, 10**6)),
+    st.tuples(st.just("step"), NUMBER_TEXT),
+    st.tuples(st.just("cut"), st.floats(0.0, 1.0)),
+    st.tuples(st.just("bytes"), st.floats(0.0, 1.0), st.binary(min_size=1, max_size=40)))
+
+
+def damage_dump(path: Path, damage: tuple) -> None:
+    """Apply one of :data:`DUMP_DAMAGE` to the text dump ``path``; an edit that finds no header or no such column
+    left (an earlier damage of the same file cut or overwrote it) changes nothing."""
+    data = path.read_bytes()
+    kind = damage[0]
+    if kind == "cut":
+        path.write_bytes(data[: int(len(data) * damage[1])])
+        return
+    if kind == "bytes":
+        at = int(len(data) * damage[1])
+        path.write_bytes(data[:at] + damage[2] + data[at + len(damage[2]):])
+        return
+    lines = data.decode("utf-8", "surrogateescape").splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS")), None)
+    if start is None or start < 4:
+        return
+    names, atoms = lines[start].split()[2:], [line.split() for line in lines[start + 1:]]
+    if kind == "cell":
+        _, column, row, text = damage
+        cells = atoms[row % len(atoms)] if atoms else []
+        if column in names and names.index(column) < len(cells):
+            cells[names.index(column)] = text
+    elif kind == "step":
+        lines[1] = damage[1]
+    elif kind == "count":
+        _, keep, count, anything = damage
+        before = len(atoms)
+        atoms = atoms[:keep]
+        lines[3] = str({"as_written": len(atoms), "as_before": before, "any": anything}[count])
+    text = "\n".join(lines[: start + 1] + [" ".join(cells) for cells in atoms]) + "\n"
+    path.write_bytes(text.encode("utf-8", "surrogateescape"))
+
+
+def _same(a: object, b: object) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+@pytest.mark.timeout(1800)  # 30 examples and 6 named ones, one run analysed again each, on a loaded CI machine
+@FUZZ
+@given(damages=st.lists(st.tuples(st.integers(0, 40), DUMP_DAMAGE), min_size=1, max_size=3),
+       which=st.sampled_from([0, 1]))
+# the damages the issue names, tried on every run whatever hypothesis draws: a radius of 0.01 m, half the grains
+# with NUMBER OF ATOMS to match, an id twice, a step inside unlike the name's, a NaN, a file cut short
+@example(damages=[(10, ("cell", "radius", 0, "0.01"))], which=0)
+@example(damages=[(10, ("count", 186, "as_written", 0))], which=1)
+@example(damages=[(10, ("cell", "id", 1, "1"))], which=0)
+@example(damages=[(10, ("step", "1"))], which=1)
+@example(damages=[(10, ("cell", "x", 0, "nan"))], which=0)
+@example(damages=[(10, ("cut", 0.5))], which=1)
+def test_damaged_dumps_of_one_run_leave_the_other_runs_row_unchanged(tmp_path_factory, tmp_path, damages, which):
+    """The analysis (postprocess without its report: tests/reliability/test_frames_checked.py makes the report of a
+    damaged run) never raises, drops no run and leaves the undamaged run's row and points as they were; a run it
+    refuses is refused by the name of one of its own dumps, and never fitted."""
+    with copy_of(spreading_campaign(tmp_path_factory), tmp_path) as layout:
+        before = pd.read_csv(layout.results_table).set_index("run_id")
+        points_before = pd.read_csv(layout.points_table)
+        bad = layout.run_ids()[which]
+        good = layout.run_ids()[1 - which]
+        files = layout.run(bad).dump_files()
+        for frame, damage in damages:
+            damage_dump(files[frame % len(files)], damage)
+        process_campaign(layout.root, progress=None)  # any exception fails the example
+        after = pd.read_csv(layout.results_table).set_index("run_id")
+        assert list(after.index) == list(before.index), "no run dropped"
+        changed = {c: (before.loc[good, c], after.loc[good, c]) for c in before.columns
+                   if not _same(before.loc[good, c], after.loc[good, c])}
+        assert not changed, changed
+        points_after = pd.read_csv(layout.points_table)
+        point_before, point_after = (table[table.run_ids.astype(str).str.contains(good, regex=False)]
+                                     for table in (points_before, points_after))
+        assert len(point_before) == 1, "the good run is a point of its own (its amplitude is the other's not)"
+        pd.testing.assert_frame_equal(point_after.reset_index(drop=True), point_before.reset_index(drop=True))
+        flag, reason = after.loc[bad, "flag"], str(after.loc[bad, "reason"])
+        assert flag in (*FAILURE_FLAGS, *FLAGS), flag
+        if flag in ("read_error", "damaged_dump"):
+            assert str(layout.run(bad).dumps) in reason, reason  # by the name of its file
+            assert math.isnan(after.loc[bad, "mu_eff"]), "a refused run is never fitted"
+            assert "np.float64" not in reason and "Traceback" not in reason
