@@ -132,3 +132,23 @@ def test_bins_too_wide_for_the_layer_flag_each_run_with_a_width_that_works(sprea
         assert postprocess([str(spread.root), "--no-3d", "--bin-width-d", f"{width:g}"]) == 0  # the advice works
         assert rows(spread, spread.results_table_for(f"bin{width:g}d")).loc[run_id, "flag"] != "not_measurable"
     assert spread.results_table.read_bytes() == default, "the default results stay as they were"
+
+
+def test_a_run_whose_every_frame_lost_the_same_grains_is_refused_by_its_plan(spread):
+    """Frames that agree with each other are still checked against run.json: 20 grains of 372 gone from every
+    frame (NUMBER OF ATOMS to match) is more than GRAIN_COUNT_TOLERANCE (2%) and refuses the run's first frame."""
+    from postprocess.frame_checks import GRAIN_COUNT_TOLERANCE
+
+    assert 20 > GRAIN_COUNT_TOLERANCE * 372 > 1
+    bad, good = spread.run_ids()
+    before = rows(spread)
+    first, *later = spread.run(bad).dump_files()
+    for path in (first, *later):
+        edit_frame(path, lambda header, atoms, names: ([*header[:3], str(len(atoms) - 20), *header[4:]], atoms[20:]))
+    assert postprocess([str(spread.root), "--no-3d"]) == 0
+    table = rows(spread)
+    assert table.loc[bad, "flag"] == "damaged_dump" and math.isnan(table.loc[bad, "mu_eff"])
+    assert re.fullmatch(rf"dump {re.escape(str(first))} step \d+: 352 grains, where run\.json plans 372 "
+                        rf"\(derived\.n_particles; LIGGGHTS places them within 2%\) and this is the run's first frame: "
+                        + AGAIN, table.loc[bad, "reason"]), table.loc[bad, "reason"]
+    pd.testing.assert_series_equal(table.loc[good], before.loc[good], check_names=False)
