@@ -284,6 +284,57 @@ def test_reliability_md_lock_poll_is_the_claims():
     assert f"every {LOCK_POLL_S:g} s, `campaign.running.claims.LOCK_POLL_S`" in (DOCS / "reliability.md").read_text()
 
 
+def _defined_tests(path: Path) -> dict[str, list[str]]:
+    """Test function name -> the ids of its ``pytest.mark.parametrize`` cases that are named functions (the
+    first value of each case, when it is a bare name), of the test module ``path``."""
+    import ast
+
+    tree = ast.parse(path.read_text())
+    found: dict[str, list[str]] = {}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name.startswith("test_"):
+            cases = [element.elts[0].id for decorator in node.decorator_list if isinstance(decorator, ast.Call)
+                     and ast.unparse(decorator.func).endswith("parametrize")
+                     for element in getattr(decorator.args[1], "elts", [])
+                     if isinstance(element, ast.Tuple) and isinstance(element.elts[0], ast.Name)]
+            found[node.name] = cases
+    return found
+
+
+def test_reliability_md_names_tests_that_exist():
+    """Every `file.py::test_name` of the page is a test of that file (in tests/reliability/ unless a path is
+    given), and a case named after it in parentheses is one of its parametrized cases; every test file a heading
+    names exists."""
+    text = (DOCS / "reliability.md").read_text()
+    named = re.findall(r"`((?:tests/)?\w+\.py)::(\w+)`(?: \(([`\w, ]+)\))?", text)
+    assert len(named) >= 25, named
+    for file, test, cases in named:
+        path = ROOT / file if file.startswith("tests/") else ROOT / "tests" / "reliability" / file
+        tests = _defined_tests(path)
+        assert test in tests, f"{file}::{test}"
+        for case in re.findall(r"`(\w+)`", cases or ""):
+            assert case in tests[test], f"{file}::{test}[{case}]"
+    for file in re.findall(r"^## .*\(`(test_\w+\.py)`\)$", text, re.M):
+        assert (ROOT / "tests" / "reliability" / file).is_file(), file
+    for number in range(1, 10):  # each of issue 23's nine failures names its tests
+        row = re.search(rf"^\| {number} \|.*\|$", text, re.M)
+        assert row and "::test_" in row.group(0).rsplit("|", 2)[1], number
+
+
+def test_reliability_md_frame_checks_and_fuzzing_are_as_it_says():
+    from postprocess.frame_checks import GRAIN_COUNT_TOLERANCE, SAME_PLACE_RADII
+    text = " ".join((DOCS / "reliability.md").read_text().split())
+    assert f"run.json's `n_particles` within {GRAIN_COUNT_TOLERANCE:.0%} (`GRAIN_COUNT_TOLERANCE`)" in text
+    assert SAME_PLACE_RADII == 0.25 and "never overlap by three quarters of a grain" in text
+    fuzz = (ROOT / "tests" / "reliability" / "test_fuzz.py").read_text()
+    examples = re.search(r'os\.environ\.get\("CAMPAIGN_FUZZ_EXAMPLES", "(\d+)"\)', fuzz).group(1)
+    assert f"The suite runs {examples} fixed examples per file kind" in text
+    assert f"{examples} fixed examples and the six the issue names" in text
+    damaged = fuzz[fuzz.index("def test_damaged_dumps_of_one_run"):]
+    named = fuzz[:fuzz.index("def test_damaged_dumps_of_one_run")].rsplit("@FUZZ", 1)[1]
+    assert named.count("@example(") == 6 and "process_campaign(" in damaged
+
+
 def test_architecture_md_job_scripts_and_the_test_cluster_are_as_it_says():
     """A scheduler's script extends base.sh.j2 and overrides `directives` and `task_index`; SLURM is registered
     with the one line it shows; the test cluster (docs/cluster.md, Notes) caps arrays at 4 tasks."""
