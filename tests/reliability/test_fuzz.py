@@ -278,7 +278,8 @@ def test_damaged_dumps_of_one_run_leave_the_other_runs_row_unchanged(tmp_path_fa
         point_before, point_after = (table[table.run_ids.astype(str).str.contains(good, regex=False)]
                                      for table in (points_before, points_after))
         assert len(point_before) == 1, "the good run is a point of its own (its amplitude is the other's not)"
-        pd.testing.assert_frame_equal(point_after.reset_index(drop=True), point_before.reset_index(drop=True))
+        pd.testing.assert_frame_equal(point_after.reset_index(drop=True), point_before.reset_index(drop=True),
+                                      check_dtype=False)  # a column's dtype follows the other run's point: 0 or NaN
         flag, reason = after.loc[bad, "flag"], str(after.loc[bad, "reason"])
         assert flag in (*FAILURE_FLAGS, *FLAGS), flag
         if flag in ("read_error", "damaged_dump"):
