@@ -259,6 +259,11 @@ class ResultPaths:
         """The 3D picture at ``moment`` (``start``, ``middle``, ``end``)."""
         return self.snapshots / f"{moment}.png"
 
+    @property
+    def snapshots_record(self) -> Path:
+        """What the pictures were drawn from and the bytes they were drawn with (they are not drawn again while so)."""
+        return self.snapshots / ".made_from"
+
 
 @dataclass(frozen=True)
 class CampaignLayout:
@@ -402,11 +407,15 @@ class CampaignLayout:
 
     @property
     def report_fingerprint(self) -> Path:
-        """What the last report was made from (runs.csv, dumps, options): it is made again only when that changes."""
+        """What the last report was made from (runs.csv, each run's summary and state, the options) and the bytes of
+        every file it made: it is made again when either changes."""
         return self.results_dir / ".report.fingerprint"
 
     def require(self) -> "CampaignLayout":
         """Raise :class:`LayoutError` unless this folder holds a planned campaign."""
+        if self.root.exists() and not self.root.is_dir():
+            raise LayoutError(f"{self.root} is a file, not a campaign folder; give the folder that `campaign plan "
+                              f"SPEC.toml --out DIR` wrote")
         if not self.manifest.is_file():
             raise LayoutError(f"{self.root} is not a planned campaign (no {MANIFEST}); "
                               f"run `campaign plan SPEC.toml --out {self.root}` first")
