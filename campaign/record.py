@@ -101,8 +101,8 @@ class RunParameters:
         ``"sphere"``, or ``"clump2"``, ``"clump3"``, ``"clump4"``: rigid clumps of 2-4 overlapping spheres.
     floor_rolling_friction : float or None
         Rolling friction coefficient grain-floor [-]; None when the spec leaves it unset (then ``rolling_friction``).
-    throughput_particle_steps_per_core_s : float
-        LIGGGHTS throughput the cost estimates assume [particle-steps/(core s)].
+    throughput_particle_steps_per_core_s : float or None
+        LIGGGHTS throughput the cost estimates assume [particle-steps/(core s)]; None: the measured curve.
     expected_mu : float or None
         Basal friction mu_eff the planner's warnings assume [-]; None when the spec leaves it unset.
     """
@@ -142,7 +142,7 @@ class RunParameters:
     tribometer_shake_periods: int
     grain_shape: str
     floor_rolling_friction: float | None
-    throughput_particle_steps_per_core_s: float
+    throughput_particle_steps_per_core_s: float | None
     expected_mu: float | None
 
     @classmethod

@@ -29,7 +29,7 @@ from campaign.planning.parameters import BY_KEY, PRESETS
 from studies.inner_study_chart import plot_inner_study
 
 __all__ = ["STUDY_AMPLITUDES_MM", "STUDY_FREQUENCY_HZ", "STUDY_HEIGHTS_D", "STUDY_SEEDS", "InnerStudyTables",
-           "inner_study_spec", "inner_study_tables", "point_table"]
+           "height_trend", "inner_study_spec", "inner_study_tables", "markdown_study_table", "point_table"]
 
 #: The paper's Fig. 2 driving: a = 0.25 and 0.39 mm at f = 28 Hz.
 STUDY_AMPLITUDES_MM = (0.25, 0.39)
@@ -141,3 +141,49 @@ def inner_study_tables(directory: Path) -> InnerStudyTables:
     atomic.write_text(path, table.to_csv(index=False, float_format="%.10g"))
     figure = plot_inner_study(table, layout.figure("inner_study"))
     return InnerStudyTables(table, path, figure)
+
+
+def height_trend(table: pd.DataFrame, quantity: str, below_d: float = 8.0) -> pd.DataFrame:
+    """Per amplitude, the weighted straight line of ``quantity`` against H/d over the points below ``below_d``
+    (the paper's thin-layer range, Eq. (9)'s N = 7.8): its slope per grain diameter and the slope's standard error
+    (weights 1/err^2; the error scaled by the fit's reduced chi^2 when that exceeds 1), the points used, and the
+    paper's own slope of Eq. (9) over the same heights (mu_inf = mu_P(I), mu_0 = 0.37) for a friction."""
+    from studies.inner_study_chart import paper_law
+
+    rows = []
+    for amplitude, group in table.groupby("amplitude_m", sort=True):
+        used = group[(group["height_over_d"] < below_d) & np.isfinite(group[quantity]) &
+                     np.isfinite(group[f"{quantity}_err"]) & (group[f"{quantity}_err"] > 0)]
+        slope = slope_err = paper = math.nan
+        if len(used) >= 2:
+            x = used["height_over_d"].to_numpy(float)
+            y = used[quantity].to_numpy(float)
+            w = 1.0 / used[f"{quantity}_err"].to_numpy(float) ** 2
+            design = np.column_stack([np.ones_like(x), x])
+            cov = np.linalg.inv(design.T @ (design * w[:, None]))
+            coef = cov @ design.T @ (w * y)
+            dof = len(x) - 2
+            chi2 = float(np.sum(w * (y - design @ coef) ** 2))
+            scale = max(chi2 / dof, 1.0) if dof > 0 else 1.0
+            slope, slope_err = float(coef[1]), float(math.sqrt(cov[1, 1] * scale))
+            if quantity in ("mu_eff", "mu_b"):
+                law = paper_law(x, float(group["inertial_number"].iloc[0]))
+                paper = float(np.polyfit(x, law, 1)[0])
+        rows.append({"amplitude_m": amplitude, "quantity": quantity, "points": int(len(used)),
+                     "slope_per_d": slope, "slope_err": slope_err, "paper_slope_per_d": paper})
+    return pd.DataFrame(rows)
+
+
+def markdown_study_table(table: pd.DataFrame) -> str:
+    """The study's points as docs/dem-vs-paper.md shows them (from its stored copy, docs/inner/study.csv)."""
+    lines = ["| a (mm) | S (mm²) | H/d | runs | μ_eff | μ_b | K_mid | R |", "|---|---|---|---|---|---|---|---|"]
+
+    def cell(row: pd.Series, name: str) -> str:
+        return "–" if not np.isfinite(row[name]) else f"{row[name]:.3f} ± {row[f'{name}_err']:.3f}"
+
+    for _, row in table.iterrows():
+        lines.append(f"| {row['amplitude_m'] * 1e3:g} | {row['planned_section_m2'] * 1e6:g} | "
+                     f"{row['height_over_d']:.2f} | {int(row['n_runs'])} | {cell(row, 'mu_eff')} | "
+                     f"{cell(row, 'mu_b')} | "
+                     f"{cell(row, 'K_mid')} | {cell(row, 'R')} |")
+    return "\n".join(lines) + "\n"
