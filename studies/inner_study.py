@@ -144,7 +144,7 @@ def inner_study_tables(directory: Path) -> InnerStudyTables:
 
 
 def height_trend(table: pd.DataFrame, quantity: str, below_d: float = 8.0) -> pd.DataFrame:
-    """Per amplitude, the weighted straight line of ``quantity`` against H/d over the points below ``below_d``
+    """Per amplitude, the weighted straight line of ``quantity`` against H/d over the points at or below ``below_d``
     (the paper's thin-layer range, Eq. (9)'s N = 7.8): its slope per grain diameter and the slope's standard error
     (weights 1/err^2; the error scaled by the fit's reduced chi^2 when that exceeds 1), the points used, and the
     paper's own slope of Eq. (9) over the same heights (mu_inf = mu_P(I), mu_0 = 0.37) for a friction."""
@@ -152,7 +152,7 @@ def height_trend(table: pd.DataFrame, quantity: str, below_d: float = 8.0) -> pd
 
     rows = []
     for amplitude, group in table.groupby("amplitude_m", sort=True):
-        used = group[(group["height_over_d"] < below_d) & np.isfinite(group[quantity]) &
+        used = group[(group["height_over_d"] <= below_d) & np.isfinite(group[quantity]) &
                      np.isfinite(group[f"{quantity}_err"]) & (group[f"{quantity}_err"] > 0)]
         slope = slope_err = paper = math.nan
         if len(used) >= 2:

@@ -84,3 +84,36 @@ def test_the_tables_and_figure_of_a_tiny_smoke_study(tmp_path):
     assert ((table["K"] > 0.1) & (table["K"] < 1.5)).all() and ((table["mu_b"] > 0.2) & (table["mu_b"] < 0.6)).all()
     png, svg = made.figure
     assert png.stat().st_size > 10_000 and "H / d" in svg.read_text() and "response factor" in svg.read_text()
+
+
+def _synthetic_table(slope: float, noise: np.ndarray, errors: float = 0.01) -> pd.DataFrame:
+    heights = np.array([2.0, 3.2, 5.0, 8.0, 12.6])
+    return pd.DataFrame({"amplitude_m": 3.9e-4, "inertial_number": 1.26, "height_over_d": heights,
+                         "mu_eff": 0.6 + slope * heights + noise, "mu_eff_err": errors})
+
+
+def test_the_height_trend_recovers_a_known_slope_below_8_d_and_its_error_covers_the_truth():
+    """Points at or below 8 d only (4 of 5); a known slope, exact without noise; with noise of the stated bars the slope's
+    error covers the truth about as often as 2 standard errors should (200 draws)."""
+    from studies.inner_study import height_trend
+
+    exact = height_trend(_synthetic_table(-0.01, np.zeros(5)), "mu_eff").iloc[0]
+    assert exact["points"] == 4 and exact["slope_per_d"] == pytest.approx(-0.01, abs=1e-12)
+    rng = np.random.default_rng(7)
+    covered = 0
+    for _ in range(200):
+        row = height_trend(_synthetic_table(0.02, rng.normal(0, 0.01, 5)), "mu_eff").iloc[0]
+        covered += abs(row["slope_per_d"] - 0.02) < 2 * row["slope_err"]
+    assert 0.85 < covered / 200 <= 1.0
+    # the paper's law falls toward mu_0 as the layer thins: its slope over the same heights is positive
+    assert exact["paper_slope_per_d"] > 0
+
+
+def test_the_study_table_in_markdown_names_every_point():
+    from studies.inner_study import markdown_study_table
+
+    table = pd.DataFrame({"amplitude_m": [3.9e-4], "planned_section_m2": [2.4e-5], "height_over_d": [5.0],
+                          "n_runs": [4], "mu_eff": [0.66], "mu_eff_err": [0.01], "mu_b": [0.39], "mu_b_err": [0.004],
+                          "K_mid": [0.5], "K_mid_err": [0.02], "R": [math.nan], "R_err": [math.nan]})
+    assert markdown_study_table(table).splitlines()[2] == \
+        "| 0.39 | 24 | 5.00 | 4 | 0.660 ± 0.010 | 0.390 ± 0.004 | 0.500 ± 0.020 | – |"
