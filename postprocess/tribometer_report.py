@@ -110,7 +110,9 @@ def height_series(points: pd.DataFrame, droplets: pd.DataFrame) -> tuple[list[He
         for _, drop in droplets[(droplets["amplitude_m"] == a) & (droplets["frequency_hz"] == f)].iterrows():
             marks.append(DropletPoint(f"droplet μ_eff, {_condition_label(a, f)}, S = {drop['planned_section_m2'] * 1e6:g} "
                                       f"mm², {drop['grain_shape']}", colour,
-                                      float(drop["height_d"]), float(drop["mu_mean"]), float(drop["mu_sem"])))
+                                      float(drop["height_d"]), float(drop["mu_mean"]), float(drop["mu_sem"]),
+                                      "s" if drop["grain_shape"] == "sphere" else MARKERS.get(str(drop["grain_shape"]),
+                                                                                           "s")))
     return series, marks
 
 
@@ -149,7 +151,7 @@ def tribometer_section(table: pd.DataFrame, figure: list[str]) -> str:
                   f"<tbody>{body}</tbody></table>")
     picture = (f"<figure id=\"{FIGURE}\"><img src=\"{html.escape(figure[0])}\" alt=\"{FIGURE}\"><figcaption>mu from "
                f"the tribometer's drift against the layer's height, with Eq. (9) (mu_inf fitted, the paper's mu_0 "
-               f"and N) and the paper's Eq. (9) dashed; the droplet's mu_eff at its mean height (open squares). "
+               f"and N) and the paper's Eq. (9) dashed; the droplet's mu_eff at its mean height (open markers). "
                f"<a href=\"{html.escape(figure[1])}\">SVG</a></figcaption></figure>") if figure else ""
     return (f"<p>{len(runs)} tribometer runs ({html.escape(flags)}): mu from the drift of a tilted periodic layer, "
             f"v = a ω β(Γ/μ) s/μ, beside the floor's friction μ_b from the floor's force. The two are different "

@@ -4,9 +4,9 @@ Eq. (9), and the droplet's mu_eff at its mean H beside it (see :mod:`postprocess
 Each series is the tribometer's points of one (a, f, grain shape): mu (the mean of the seed replicates) against the
 layer's measured height in grain diameters, the error bar the replicates' error of the mean (or a single run's bar);
 its Eq. (9) with ``mu_inf`` fitted and the paper's ``mu_0 = 0.37``, ``N = 7.8`` (solid, where the fit has points
-enough), and the paper's Eq. (9) at ``mu_inf = mu_P(I)`` (dashed). The droplet's points are open squares: its
-``mu_eff`` at its mean height over the fitted frames; its local mu (the windows of its frames, results/law_windows.csv)
-can be drawn beside it as small open circles.
+enough), and the paper's Eq. (9) at ``mu_inf = mu_P(I)`` (dashed). The droplet's points are open markers (squares
+for spheres, the clumps' markers otherwise): its ``mu_eff`` at its mean height over the fitted frames; its local mu
+(the windows of its frames, results/law_windows.csv) can be drawn beside it as small open circles.
 """
 from __future__ import annotations
 
@@ -47,6 +47,7 @@ class DropletPoint:
     height_d: float
     mu: float
     mu_error: float
+    marker: str = "s"
 
 
 def plot_tribometer_heights(stem: Path | str, series: Sequence[HeightSeries], droplet: Sequence[DropletPoint] = (),
@@ -65,7 +66,7 @@ def plot_tribometer_heights(stem: Path | str, series: Sequence[HeightSeries], dr
             ax.plot(s.curve_height_d, s.fitted_mu, "-", lw=1.1, color=s.colour)
         ax.plot(s.curve_height_d, s.paper_mu, color=s.colour, alpha=0.8, **PAPER_STYLE)
     for p in droplet:
-        ax.errorbar([p.height_d], [p.mu], yerr=[p.mu_error], fmt="s", mfc="none", ms=6, lw=0.8, color=p.colour,
+        ax.errorbar([p.height_d], [p.mu], yerr=[p.mu_error], fmt=p.marker, mfc="none", ms=6, lw=0.8, color=p.colour,
                     label=p.label)
     ax.plot([], [], "k-", lw=1.1, label="Eq. (9), μ∞ fitted, μ₀ = 0.37, N = 7.8")
     ax.plot([], [], color="k", label="paper: Eq. (9) at μ∞ = μ_P(I)", **PAPER_STYLE)
@@ -73,7 +74,7 @@ def plot_tribometer_heights(stem: Path | str, series: Sequence[HeightSeries], dr
     if note:
         import textwrap
         ax.set_title("\n".join(textwrap.wrap(note, 95)), fontsize=6, color="0.3", loc="left")
-    ax.legend(fontsize=5.5, frameon=False, loc="lower right")
+    ax.legend(fontsize=5.5, frameon=False, loc="upper right")
     label_axes(fig, ax, "H (d)", "μ (–)")
     return save_figure(fig, stem)
 
