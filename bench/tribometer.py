@@ -7,8 +7,8 @@ of the tribometer at the same driving (demo: H = 6 d, smoke: 4 d; tilt 0.05) wit
 both, and prints per scene: the CPU seconds a run (LIGGGHTS' own, state.json ``cpu_s``), the seeds' scatter of mu,
 the seeds a point needs for mu within 5% (two standard errors of the mean: ``n = (2 sd / (0.05 mu))^2``, at least
 one), and the CPU of such a point; then the ratio tribometer / droplet. Only the ratio means much on a shared
-machine: both scenes run side by side. docs/fidelity.md quotes the measured numbers (bench/tribometer.py on the
-stored studies' scatter).
+machine: both scenes run side by side. docs/fidelity.md gives the same measure from the stored studies of
+docs/tribometer/ (:func:`studies.tables.point_cost`).
 """
 from __future__ import annotations
 
