@@ -268,6 +268,10 @@ def test_fidelity_md_gives_the_tribometer_s_cost_per_mu_point_against_the_drople
     assert f"({windows['height_d'].min():.1f}–{windows['height_d'].max():.1f} d here)" in text
     row = _demo_locality(points)
     assert f"the two differ by {100 * row.difference / row.tribometer_mu:.0f}%" in text
+    n = int(spheres.loc[6.0, "n"])
+    relative = 1 / math.sqrt(2 * (n - 1))  # the sample sd's relative uncertainty
+    assert f"With {n} seeds a point's sd is itself uncertain by about {round(100 * relative, -1):.0f}%" in text
+    assert f"the seeds it needs by a factor of about {round((1 + relative) ** 2):.0f}" in text
 
 
 def test_seeds_for_a_tolerance_is_two_standard_errors_within_it():
