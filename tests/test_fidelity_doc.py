@@ -298,3 +298,22 @@ def test_the_size_ladders_table_and_what_the_page_concludes():
     diameter_mm = eight["section_mm2"] / (8.0 * eight["height0_d"])  # H0 = S / (L d)
     assert f"The 8 mm box ({8.0 / diameter_mm:.0f} d long) reads low" in section
     assert eight["mu_error"] < 0 and eight["significant"] and abs(eight["relative_error"]) < 0.05  # "reads low ..."
+
+
+def test_the_planners_estimate_of_a_production_run_is_within_20_percent_of_its_measured_cpu():
+    """The planner (no campaign runs: the stored curve at the scene's grains) against the production ladder's base
+    rung, four seeds run two at once on this machine (docs/fidelity/tables/production-runs.csv)."""
+    from campaign.planning.plan import PlanSummary, survey
+
+    spec = load_spec(LADDERS / "production.toml")
+    summary = PlanSummary(out_dir=Path("."), runs=[])
+    survey(spec, summary, MEASURED_CURVE)
+    estimate = summary.totals.core_seconds / summary.totals.runs
+    runs = pd.read_csv(TABLES / "production-runs.csv")
+    measured = float(runs[runs["rung"] == "base"]["cpu_s"].mean())
+    assert len(runs[runs["rung"] == "base"]) == 4
+    assert 0.8 < estimate / measured < 1.2, (estimate, measured)
+    text = " ".join(FIDELITY.read_text(encoding="utf-8").split())
+    assert (f"the planner estimates a production run at {estimate:.0f} CPU s; the production ladder's base rung "
+            f"measured {measured:.0f} s a run") in text
+    assert f"{estimate / measured:.2f} times, within the 20%" in text
