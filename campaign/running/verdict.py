@@ -64,7 +64,7 @@ class RunScales:
             return None
 
     def timestep_words(self) -> str:
-        return (f"the timestep is probably too large: run.json plans {self.timestep_rayleigh:.3g} t_R of the smallest "
+        return (f"the timestep is probably too large: run.json plans {self.timestep_rayleigh:.2g} t_R of the smallest "
                 f"grain (the stability runs kept every grain up to {MEASURED_STABLE_TIMESTEP:g} t_R and lost grains "
                 f"from 1.1 t_R; production stays at or below 0.5 t_R): lower timestep_rayleigh_fraction")
 
