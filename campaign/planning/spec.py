@@ -9,12 +9,20 @@
     frequency_hz = [28]
     section_mm2 = [90]
     seed = [0, 1, 2]           # replicates are an axis too
+    [[points]]                 # optional: parameter sets, each crossed with the grid (a design, not a product;
+    rolling_friction = 0.1     #   campaign calibrate writes these), every point naming the same keys
+    tray_friction = 0.45
+    [[points]]
+    rolling_friction = 0.2
+    tray_friction = 0.6
     [ladder]                   # optional: one knob at a time (campaign ladder writes this table)
     youngs_modulus_pa = [2e7, 5e7]      # each value is a rung: every grid run with this one key changed
     timestep_rayleigh_fraction = [0.1, 1.0]
     beyond_limits = ["timestep_rayleigh_fraction"]   # a stability study: up to the key's study limit
 
-A ``[ladder]`` value equal to the key's value in the spec is the base rung itself (planned once). A
+A ``[[points]]`` table names keys the grid does not: each point's runs are the grid's with those keys set, so a
+campaign can hold parameter sets that are no product of axes (a calibration's batches). A ``[ladder]`` value
+equal to the key's value in the spec is the base rung itself (planned once). A
 key named in ``beyond_limits`` may leave its production range, up to its study limits
 (:attr:`campaign.planning.parameters.Parameter.study_low`, ``study_high``); such runs record it in run.json
 (``study_overrides``) and are expected to fail: that is what a stability study maps.
@@ -40,7 +48,7 @@ from campaign.errors import SpecError, did_you_mean
 from campaign.planning.parameters import (BY_KEY, DEFAULT_PRESET, MAX_RUNS, PARAMETERS, PRESET_GRIDS, PRESET_NAMES,
                                  PRESETS, Parameter, is_active)
 
-TOP_LEVEL_WORDS = ("preset", "grid", "ladder")
+TOP_LEVEL_WORDS = ("preset", "grid", "points", "ladder")
 #: the word of a [ladder] table that names the keys allowed beyond their production range
 BEYOND_LIMITS = "beyond_limits"
 #: Significant digits a spec's real numbers are kept to: those the deck is written with
@@ -60,21 +68,31 @@ class Spec:
     ladder: dict[str, list[Any]] = field(default_factory=dict)
     #: the ladder keys allowed beyond their production range, up to their study limit
     beyond_limits: tuple[str, ...] = ()
+    #: parameter sets, each crossed with the grid (``[[points]]``); every point names the same keys
+    points: tuple[dict[str, Any], ...] = ()
+
+    @property
+    def point_keys(self) -> list[str]:
+        """The keys the points set, in the order of the spec keys (empty without points)."""
+        named = set(self.points[0]) if self.points else set()
+        return [p.key for p in PARAMETERS if p.key in named]
 
     def n_grid_runs(self) -> int:
-        return math.prod(len(v) for v in self.grid.values())
+        return math.prod(len(v) for v in self.grid.values()) * max(1, len(self.points))
 
     def n_runs(self) -> int:
         """Runs of the grid, and of every ladder rung (each rung repeats the grid with one key changed)."""
         return self.n_grid_runs() * (1 + sum(len(v) for v in self.ladder.values()))
 
     def grid_runs(self) -> Iterator[dict[str, Any]]:
-        """The grid's runs (the base rung of a ladder), in grid order."""
+        """The grid's runs (the base rung of a ladder), in grid order; with points, the grid of each point in turn."""
         keys = list(self.grid)
-        for combo in itertools.product(*(self.grid[k] for k in keys)):
-            params = dict(self.fixed)
-            params.update(zip(keys, combo))
-            yield {p.key: params[p.key] for p in PARAMETERS}
+        for point in self.points or ({},):
+            for combo in itertools.product(*(self.grid[k] for k in keys)):
+                params = dict(self.fixed)
+                params.update(point)
+                params.update(zip(keys, combo))
+                yield {p.key: params[p.key] for p in PARAMETERS}
 
     def runs(self) -> Iterator[dict[str, Any]]:
         """Every run's complete parameter set (spec keys, spec units): the grid, then each ladder rung's grid."""
@@ -85,8 +103,9 @@ class Spec:
                     yield {**params, key: value}
 
     def id_keys(self, params: dict[str, Any]) -> list[str]:
-        """The keys a run's id names besides a, f, S and the seed: the grid axes, and its rung's ladder key."""
-        return list(self.grid) + [k for k in self.ladder if params[k] != self.fixed[k]]
+        """The keys a run's id names besides a, f, S and the seed: the grid axes, the points' keys, and its rung's
+        ladder key."""
+        return list(self.grid) + self.point_keys + [k for k in self.ladder if params[k] != self.fixed[k]]
 
     def to_toml(self) -> str:
         """The resolved spec as TOML: every default filled in (stable text for stable input)."""
@@ -94,6 +113,8 @@ class Spec:
         doc.update({p.key: self.fixed[p.key] for p in PARAMETERS
                     if p.key in self.fixed and self.fixed[p.key] is not None})  # None: unset (TOML has no null)
         doc["grid"] = {k: list(v) for k, v in self.grid.items()}
+        if self.points:
+            doc["points"] = [{k: point[k] for k in self.point_keys} for point in self.points]
         if self.ladder:
             doc["ladder"] = {k: list(v) for k, v in self.ladder.items()}
             if self.beyond_limits:
@@ -177,6 +198,7 @@ class _Axis:
 
 GRID_AXIS = _Axis("grid", "a grid axis", "each value gives a run", "every value would give the same run")
 LADDER_AXIS = _Axis("ladder", "a rung", "each value is a rung", "every rung would be the base run")
+POINTS_AXIS = _Axis("points", "a key of points", "each point gives its runs", "every point would give the same runs")
 
 
 def _check_axis_key(source: str, axis: _Axis, key: str) -> None:
@@ -261,6 +283,41 @@ def parse_ladder(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
     return {k: v for k, v in ladder.items() if v}, tuple(k for k in beyond if ladder.get(k))
 
 
+def parse_points(doc: Any, grid: dict[str, list[Any]], fixed: dict[str, Any],
+                 source: str) -> tuple[dict[str, Any], ...]:
+    """The ``[[points]]`` tables: each a set of keys the grid does not vary, every point naming the same keys, each
+    value in its key's range, no point given twice."""
+    if not isinstance(doc, list) or not doc or not all(isinstance(point, dict) and point for point in doc):
+        raise SpecError(f"{source}: points must be a non-empty array of tables ([[points]]), each naming keys and "
+                        f"values, e.g. [[points]] rolling_friction = 0.1")
+    keys = set(doc[0])
+    points: list[dict[str, Any]] = []
+    for i, point in enumerate(doc):
+        if set(point) != keys:
+            differ = sorted(keys ^ set(point))
+            raise SpecError(f"{source}: points[{i}] names {', '.join(sorted(point))}, points[0] names "
+                            f"{', '.join(sorted(keys))} ({', '.join(differ)} differ); every point names the same "
+                            f"keys (give each point every key)")
+        checked: dict[str, Any] = {}
+        for key, value in point.items():
+            if key not in BY_KEY:
+                raise SpecError(f"{source}: unknown key points[{i}].{key}{_nearest(key, list(BY_KEY))}")
+            if not BY_KEY[key].in_run_id:
+                raise SpecError(f"{source}: points[{i}].{key} is a cost-model figure that changes no run; give one "
+                                f"value at the top level ({key} = ...)")
+            if key in grid:
+                raise SpecError(f"{source}: {key} is both a grid axis and a key of points; each point's runs are "
+                                f"the grid's with the point's keys set: keep {key} in one of them")
+            checked[key] = check_value(BY_KEY[key], value, f"points[{i}].{key}")
+        if checked in points:
+            raise SpecError(f"{source}: points[{i}] repeats points[{points.index(checked)}] ({checked}); each point "
+                            f"gives its runs, list it once")
+        points.append(checked)
+    for key in sorted(keys):
+        _check_stage_on(source, POINTS_AXIS, key, grid, fixed)
+    return tuple(points)
+
+
 def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
     """Validate a parsed TOML document and resolve defaults, the preset and the grid."""
     valid = list(BY_KEY) + list(TOP_LEVEL_WORDS)
@@ -286,6 +343,8 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
                                 f"to vary {key}, or give one value here")
             if key in grid_doc:
                 raise SpecError(f"{source}: {key} is given both as a scalar and in [grid]; keep one")
+            if isinstance(doc.get("points"), list) and any(isinstance(q, dict) and key in q for q in doc["points"]):
+                raise SpecError(f"{source}: {key} is given both as a scalar and in [[points]]; keep one")
             fixed[key] = check_value(BY_KEY[key], value, key)
     grid: dict[str, list[Any]] = {}
     for key, values in grid_doc.items():
@@ -298,6 +357,13 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
     if n_runs == 0:
         raise SpecError(f"{source}: [grid] is empty; give at least amplitude_mm, frequency_hz, section_mm2")
     fixed = {k: v for k, v in fixed.items() if k not in grid}
+    points = parse_points(doc["points"], grid, fixed, source) if "points" in doc else ()
+    if points and "ladder" in doc:
+        raise SpecError(f"{source}: a spec holds [[points]] or a [ladder] table, not both; plan the ladder of one "
+                        f"point, or the points without rungs")
+    for key in points[0] if points else ():
+        fixed.pop(key, None)
+    n_runs *= max(1, len(points))
     ladder, beyond = parse_ladder(doc["ladder"], grid, fixed, source) if "ladder" in doc else ({}, ())
     n_runs *= 1 + sum(len(v) for v in ladder.values())
     if n_runs > MAX_RUNS:
@@ -305,7 +371,7 @@ def parse_spec(doc: dict[str, Any], source: str = "spec") -> Spec:
         rungs = f" x {1 + sum(len(v) for v in ladder.values())} ladder rungs" if ladder else ""
         raise SpecError(f"{source}: the grid holds {n_runs:,} runs ({sizes}{rungs}), over the limit of "
                         f"{MAX_RUNS:,}; split the campaign or use fewer values per axis")
-    return Spec(preset=preset, fixed=fixed, grid=grid, ladder=ladder, beyond_limits=beyond)
+    return Spec(preset=preset, fixed=fixed, grid=grid, ladder=ladder, beyond_limits=beyond, points=points)
 
 
 def read_toml(path: Path, what: str, how_to_write: str) -> dict[str, Any]:
