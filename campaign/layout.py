@@ -14,6 +14,15 @@
       ladder.json          a ladder's request: point, knobs, replicates (campaign ladder; studies.ladder)
       ladder.csv           one row per rung of a ladder: cost, mu_eff, its spread, its error (campaign ladder)
       ladder.png, ladder.svg   the ladder's chart: cost against error, the Pareto front, the chosen defaults
+      calibration/         a calibration's record (campaign calibrate; studies.calibrate), CalibrationPaths:
+        request.json       what was asked: target, parameters and ranges, seeds, batch size, budget, model
+        evaluations.csv    the ledger: one row per seed of each condition of each evaluated point (its run id)
+        batches/<n>.json   the points of batch n as asked (written before its runs start)
+        sampler.pkl        the sampler's state after the last ask or tell (a cache of the ledger)
+        batches.csv        one row per finished batch: runs, core-hours, the posterior after it
+        posterior.json     the parameters' posterior, correlations and checks; summary.json what the report shows
+        fragment.toml      the calibrated values as spec keys, to paste into a spec
+        calibration.png, calibration.svg   the calibrated mu against the target
       jobs/submit-<n>.sh   the n-th job script campaign submit wrote (1, 2, ...)
       jobs/logs/<job>_<task>.out|.err   stdout and stderr of each scheduler task
       .campaign.lock       held while a runner claims a run (and while campaign plan replaces the manifest)
@@ -71,6 +80,7 @@ JOBS = "jobs"
 LADDER_RECORD = "ladder.json"
 LADDER_TABLE = "ladder.csv"
 LADDER_CHART = "ladder"
+CALIBRATION = "calibration"
 LOCK = ".campaign.lock"
 RUNS = "runs"
 RESULTS = "results"
@@ -261,6 +271,59 @@ class ResultPaths:
 
 
 @dataclass(frozen=True)
+class CalibrationPaths:
+    """The files of a calibration (``DIR/calibration/``, see the module docstring)."""
+
+    root: Path
+
+    @property
+    def request(self) -> Path:
+        return self.root / "request.json"
+
+    @property
+    def evaluations(self) -> Path:
+        return self.root / "evaluations.csv"
+
+    @property
+    def batches_dir(self) -> Path:
+        return self.root / "batches"
+
+    def batch(self, number: int) -> Path:
+        """The points of batch ``number`` as asked."""
+        return self.batches_dir / f"{number:03d}.json"
+
+    @property
+    def sampler(self) -> Path:
+        return self.root / "sampler.pkl"
+
+    @property
+    def batches(self) -> Path:
+        return self.root / "batches.csv"
+
+    @property
+    def posterior(self) -> Path:
+        return self.root / "posterior.json"
+
+    @property
+    def summary(self) -> Path:
+        return self.root / "summary.json"
+
+    @property
+    def fragment(self) -> Path:
+        return self.root / "fragment.toml"
+
+    @property
+    def figure(self) -> Path:
+        """The figure's stem (``.png`` and ``.svg`` are written)."""
+        return self.root / "calibration"
+
+    @property
+    def lock(self) -> Path:
+        """Held by the one calibration that works in this folder."""
+        return self.root / ".calibration.lock"
+
+
+@dataclass(frozen=True)
 class CampaignLayout:
     """Paths of a campaign folder; ``CampaignLayout(DIR)``."""
 
@@ -324,6 +387,10 @@ class CampaignLayout:
 
     def ladder_chart(self, suffix: str = ".png") -> Path:
         return self.root / f"{LADDER_CHART}{suffix}"
+
+    @property
+    def calibration(self) -> CalibrationPaths:
+        return CalibrationPaths(self.root / CALIBRATION)
 
     @property
     def jobs_dir(self) -> Path:

@@ -6,16 +6,23 @@ library function, nothing more.
 """
 from __future__ import annotations
 
-import argparse
-import sys
-from collections.abc import Sequence
+import os
 
-from campaign.errors import CampaignError
-from campaign.exits import exit_with
-from cli.campaign import cancel, init, ladder, plan, predict, run, status, submit
+# Before numpy loads: one BLAS thread. The commands' own linear algebra is on small matrices (a calibration's
+# response surface, its sampler), and this machine's cores belong to the DEM runs: with OpenBLAS's default threads
+# on a busy 2-core machine the calibration loop ran 10x slower (docs/calibration.md). A value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from campaign.errors import CampaignError  # noqa: E402
+from campaign.exits import exit_with  # noqa: E402
+from cli.campaign import calibrate, cancel, init, ladder, plan, predict, run, status, submit  # noqa: E402
 
 #: the subcommands, in the order ``campaign --help`` lists them; each module has ``register(sub)``
-SUBCOMMANDS = (init, plan, run, status, submit, cancel, ladder, predict)
+SUBCOMMANDS = (init, plan, run, status, submit, cancel, ladder, calibrate, predict)
 
 
 def _parser() -> argparse.ArgumentParser:
