@@ -17,7 +17,7 @@ DOCS := /usr/share/doc/liggghts/doc/fix_wall_gran.txt.gz:liggghts-doc /usr/lib/x
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: deps debs venv test demo bench clean help
+.PHONY: deps debs venv test demo bench calibration-samplers clean help
 
 help:
 	@echo "make demo   - install what is missing, run the demo campaign, print where the report is"
@@ -26,6 +26,8 @@ help:
 	@echo "              bench/ratios.py first: planning 10,000 runs, reading dumps, postprocessing and the"
 	@echo "              continuum model against LIGGGHTS; bench/tribometer.py: CPU per mu point, tribometer"
 	@echo "              against droplet"
+	@echo "make calibration-samplers - GrainLearning against CMA-ES on surrogates (docs/calibration.md), in its own"
+	@echo "              venv $(GL_VENV) (grainlearning --no-deps: it pins numpy<2); writes docs/calibration/samplers.csv"
 
 deps: debs venv
 
@@ -71,5 +73,17 @@ bench: deps
 	$(BIN)/python bench/run_overhead.py
 	$(BIN)/python bench/tribometer.py
 
+# GrainLearning 2.0.5 declares numpy<2 and is GPLv2: never a dependency of the project (docs/calibration.md), only
+# installed here, without its dependencies, beside numpy 2, to rerun the comparison that chose cma
+GL_VENV ?= .venv-gl
+$(GL_VENV)/.installed:
+	@[ -x $(GL_VENV)/bin/python ] || $(PYTHON) -m venv $(GL_VENV)
+	$(GL_VENV)/bin/python -m pip install -q "numpy>=2" scipy pandas "cma>=4.0,<5" "scikit-learn>=1.6,<2"
+	$(GL_VENV)/bin/python -m pip install -q --no-deps grainlearning==2.0.5
+	@touch $@
+
+calibration-samplers: $(GL_VENV)/.installed
+	OPENBLAS_NUM_THREADS=1 nice -n 5 $(GL_VENV)/bin/python bench/calibration/compare.py
+
 clean:
-	rm -rf $(VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info
+	rm -rf $(VENV) $(GL_VENV) $(DEMO_DIR) $(DEMO_DIR).toml build *.egg-info

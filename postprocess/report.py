@@ -37,6 +37,7 @@ from campaign.layout import CampaignLayout
 from campaign.planning.parameters import PARAMETERS
 from campaign.record import RunRecord
 from campaign.running.recovery import read_state
+from postprocess.calibration_section import calibration_section, read_summary
 from postprocess.figures.paper import CAPTIONS, FIGURES, draw_figures
 from postprocess.comparison import compare
 from postprocess.inner_report import inner_section
@@ -192,6 +193,8 @@ def _fingerprint(layout: CampaignLayout, snapshots: bool) -> str:
             if path.is_file():
                 stat = path.stat()
                 digest.update(f"{path.name}:{stat.st_size}:{stat.st_mtime_ns}".encode())
+    if layout.calibration.summary.is_file():  # a calibration's section (campaign calibrate)
+        digest.update(layout.calibration.summary.read_bytes())
     digest.update(f"{snapshots}:{REPORT_VERSION}".encode())
     return digest.hexdigest()
 
@@ -366,14 +369,18 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
     summary = (f"<p>Campaign <code>{_e(layout.root.resolve())}</code>: {len(layout.run_ids())} runs planned, "
                f"{len(table)} processed, {n_ok} with a mu_eff ({_e(flags)}). Friction law: level <b>{_e(document['level'])}"
                f"</b>; {_e(document['trend']['verdict'])}.</p>")
-    sections = [("Summary", summary), ("Friction law", _law_section(document)),
-                ("DEM against the paper", _comparison_section(findings)),
-                *([("Tribometer", tribometer)] if tribometer else []),
-                ("Runs", _runs_section(table)),
-                ("Inner state of the layer", inner_section(layout, table)),
-                ("Points (replicates combined)", _points_section(points, points_source)),
-                ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
-                ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "
+    calibration = read_summary(layout)
+    sections = [("Summary", summary)]
+    if calibration is not None:
+        sections.append(("Calibration", calibration_section(calibration)))
+    sections += [("Friction law", _law_section(document)),
+                 ("DEM against the paper", _comparison_section(findings)),
+                 *([("Tribometer", tribometer)] if tribometer else []),
+                 ("Runs", _runs_section(table)),
+                 ("Inner state of the layer", inner_section(layout, table)),
+                 ("Points (replicates combined)", _points_section(points, points_source)),
+                 ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
+                 ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "
                                f"CPU-hours used (user + system), {wall:.3g} wall-hours, over {counted} runs, from "
                                f"their state.json.</p>"),
                 ("Provenance", _table(["what", "value"], [[_e(k), _e(v)] for k, v in prov.items()])

@@ -205,7 +205,7 @@ def _loop(request: CalibrationRequest, evaluator: Evaluator, paths: CalibrationP
         batch.write(paths)
         if batch.kind == SEARCH:
             atomic.write_bytes(paths.sampler, sampler.dumps())
-        say(f"batch {number} ({batch.kind}): {len(batch.points)} points, ~{estimate:.3g} core-hours")
+        say(f"batch {number} ({batch.kind}) starts: {len(batch.points)} points, ~{estimate:.3g} core-hours")
         earlier = [p for b in batches for p in b.points]  # type: ignore[union-attr]
         results = evaluator.evaluate(batch.points, earlier)
         state.ledger.add(batch, results, state.keys)
