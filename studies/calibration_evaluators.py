@@ -41,7 +41,7 @@ from campaign.running.state import DONE, FAILED, RETAKEN_CAUSES
 from physics.frictionlaws import (MU_0, MU_P_CURVATURE, MU_P_PEAK, MU_P_PEAK_INERTIAL_NUMBER, N_GRAINS,
                                   deep_layer_friction, height_friction)
 from physics.theory import inertial_number, mu_from_slope
-from studies.calibration_target import FRICTION, QUANTITY_COLUMN, Condition, Target
+from studies.calibration_target import FRICTION, OBSERVABLES, Condition, Target, usable
 
 Say = Callable[[str], None]
 DEM, CONTINUUM = "dem", "continuum"
@@ -254,28 +254,20 @@ class DemEvaluator:
                                    f"kept)")
         table = self.process(self.out) if self.process is not None else pd.DataFrame()
         rows = {str(r["run_id"]): r for r in table.to_dict("records")} if len(table) else {}
-        column = QUANTITY_COLUMN[self.target.quantity]
+        observable = OBSERVABLES[self.target.quantity]
         results = []
         for (i, c, seed), run_id in ids.items():
             state = read_state(layout.run(run_id))
             row = rows.get(run_id, {})
-            value = float(row.get(column, math.nan)) if row else math.nan
-            usable = state.state == DONE and math.isfinite(value) and _usable(row, self.target.quantity)
+            value = float(row.get(observable.value_column, math.nan)) if row else math.nan
+            good = state.state == DONE and bool(row) and usable(row, observable)
             note = "; ".join(str(row[k]) for k in NOTE_COLUMNS if k in row and isinstance(row[k], str)) if row \
                 else (state.reason or states.get(run_id, state.state))
             fresh = run_id not in before and run_id not in copied
-            results.append(RunResult(i, c, seed, value if usable else math.nan, state.state, run_id, note,
+            results.append(RunResult(i, c, seed, value if good else math.nan, state.state, run_id, note,
                                      core_s=float(state.cpu_s or state.core_s or 0.0) if fresh else 0.0,
                                      reused_from=copied.get(run_id, "" if fresh else "batch")))
         return results
-
-
-def _usable(row: Mapping[str, Any], quantity: str) -> bool:
-    """A droplet's mu_eff counts when its flag is one postprocess calls usable; a tribometer's whenever finite."""
-    if quantity == FRICTION:
-        return True
-    from postprocess.spreading import USABLE_FLAGS
-    return row.get("flag") in USABLE_FLAGS
 
 
 def _chunks(items: list[Any], size: int) -> list[list[Any]]:

@@ -23,7 +23,7 @@ from studies.calibration_evaluators import (CONTINUUM, DEM, MODELS, ContinuumEva
                                             check_parameter)
 from studies.calibration_ledger import CalibrationRequest, Range
 from studies.calibration_output import Verdict, write_outputs
-from studies.calibration_target import DEFAULT_TARGET_SD, FRICTION, Target, make_target
+from studies.calibration_target import DEFAULT_SCENE, DEFAULT_TARGET_SD, FRICTION, SCENE_OF, Target, make_target
 
 Say = Callable[[str], None]
 DRIVING_KEYS = ("amplitude_mm", "frequency_hz")
@@ -133,16 +133,13 @@ def prepare(words: CalibrationWords, *, say: Say = print, run: Callable | None =
     for point in points:
         if len(point) != 2:
             raise SpecError(f"--at {point} must be two numbers A_MM,F_HZ (amplitude in mm, frequency in Hz)")
-    resolved = parse_spec({**base, "grid": {"amplitude_mm": [points[0][0]], "frequency_hz": [points[0][1]],
-                                            "section_mm2": [BY_KEY["section_mm2"].default]}}, source=str(words.spec))
+    scene = spec_scene(base, str(words.spec))
+    resolved = resolve_spec(base, points[0], scene, str(words.spec))
     heights = _numbers(words.heights, "--heights", "2,4,6,8,12") if words.heights else None
     target = make_target(words.target, points=[(float(a), float(f)) for a, f in points], heights_d=heights,
                          grain_diameter_um=float(resolved.fixed["grain_diameter_um"]), sd=words.target_sd)
-    scene = target.scene
-    if words.model == DEM and target.quantity == FRICTION and "scene" not in BY_KEY:
-        raise SpecError(f"--target {words.target}: a friction law is measured in the tribometer scene, which this "
-                        f"version of campaign does not have (scene = \"tribometer\", issue 20); give a droplet "
-                        f"target (profiles:FILE, runs:DIR of a droplet campaign), or --model continuum")
+    if words.model == DEM:
+        check_scene(scene, target, words)
     for name, low, high in ranges:
         check_parameter(name, low, high, words.model, scene)
     request = CalibrationRequest(
@@ -162,15 +159,45 @@ def make_evaluator(request: CalibrationRequest, target: Target, out: Path, *, sa
     """The evaluator of the request's model (the DEM's in ``out``, in the target's scene)."""
     base = dict(request.spec_document)
     if request.model == CONTINUUM:
-        spec = parse_spec({**base, "grid": {"amplitude_mm": [0.39], "frequency_hz": [28.0], "section_mm2": [10.0]}},
-                          source=request.spec)
+        spec = resolve_spec(base, target.driving_points()[0], spec_scene(base, request.spec), request.spec)
         return ContinuumEvaluator(target, spec, request.seed_numbers, request.continuum_noise)
-    if target.quantity == FRICTION:
-        base["scene"] = "tribometer"
-    else:
-        base.pop("scene", None)
+    # the spec's own scene (checked against the target's by check_scene): the batches are its runs, never re-scened
     return DemEvaluator(target, base, request.seed_numbers, out, tuple(Path(p) for p in request.reuse),
                         run=run, process=process, say=say, yes=yes)
+
+
+def spec_scene(base: dict[str, Any], source: str) -> str:
+    """The scene the calibration's spec chooses: its ``scene`` key (a scalar, or a grid axis of one value, which
+    :func:`_base_document` made a scalar); the droplet when it has none."""
+    scene = base.get("scene", DEFAULT_SCENE)
+    if "scene" in base and "scene" not in BY_KEY:
+        raise SpecError(f"{source}: scene = {scene!r}, but this version of campaign has no scene key (the droplet is "
+                        f"its only scene; the tribometer, issue 17, is not merged yet): remove the scene line, or "
+                        f"use a campaign with the tribometer scene")
+    return str(scene)
+
+
+def resolve_spec(base: dict[str, Any], point: tuple[float, float], scene: str, source: str) -> Any:
+    """The spec at one driving point and the scene's default layer: its resolved scalars (grain diameter, box)."""
+    layer = "layer_height_d" if scene == SCENE_OF[FRICTION] else "section_mm2"
+    return parse_spec({**base, "grid": {"amplitude_mm": [point[0]], "frequency_hz": [point[1]],
+                                        layer: [BY_KEY[layer].default]}}, source=source)
+
+
+def check_scene(scene: str, target: Target, words: CalibrationWords) -> None:
+    """Refuse a DEM calibration whose spec's scene cannot measure the target's quantity. The scene is the spec's
+    choice (its ``scene`` key); calibrate never changes it."""
+    if scene == target.scene:
+        return
+    what = {"friction": "a friction law mu(H, I)", "spreading": "a droplet's mu_eff"}[target.quantity]
+    if "scene" not in BY_KEY:
+        raise SpecError(f"--target {words.target}: {what} is measured in the {target.scene} scene, which this "
+                        f"version of campaign does not have (scene = \"{target.scene}\", issue 17, not merged); "
+                        f"give a droplet target (profiles:FILE, runs:DIR of a droplet campaign), or --model "
+                        f"continuum")
+    raise SpecError(f"{words.spec}: scene = {scene!r}, but --target {words.target} is {what}, measured in the "
+                    f"{target.scene} scene; set scene = \"{target.scene}\" in {words.spec} (allowed: "
+                    f"{', '.join(sorted(set(SCENE_OF.values())))}), or give a target of the {scene} scene")
 
 
 def check_budget(request: CalibrationRequest, evaluator: Evaluator, target: Target) -> float:
@@ -233,5 +260,5 @@ def run_calibration(words: CalibrationWords, *, say: Say = print, run: Callable 
     return CalibrationStudy(result, words_, figure, page)
 
 
-__all__ = ["CalibrationStudy", "CalibrationWords", "check_budget", "default_process", "default_runner",
-           "make_evaluator", "parse_range", "prepare", "run_calibration"]
+__all__ = ["CalibrationStudy", "CalibrationWords", "check_budget", "check_scene", "default_process", "default_runner",
+           "make_evaluator", "parse_range", "prepare", "resolve_spec", "run_calibration", "spec_scene"]

@@ -22,7 +22,8 @@ Targets (``--target``):
     correlations: treated as independent), at least ``--target-sd``.
 ``runs:DIR``
     the measured points of another campaign ``DIR`` (its ``results/runs.csv``): per condition the mean over its
-    seeds and the error of that mean (sd between seeds over sqrt(n)), at least ``--target-sd``. Friction from a
+    seeds and the error of that mean (sd between seeds over sqrt(n); one seed: its run's error bar), at
+    least ``--target-sd``. Friction from a
     tribometer campaign, ``mu_eff`` from a droplet campaign. A synthetic target: runs at known parameters.
 ``profiles:FILE``
     measured profiles ``t_s, x_m, h_m`` through ``postprocess profiles``' analysis: ``mu_eff`` with its error, at
@@ -52,8 +53,75 @@ SCENE_OF = {FRICTION: "tribometer", SPREADING: "droplet"}
 KINDS = ("paper", "law", "runs", "profiles")
 DEFAULT_HEIGHTS_D = (2.0, 4.0, 6.0, 8.0, 12.0)
 DEFAULT_TARGET_SD = 0.01
-#: the columns of runs.csv that hold each quantity, and of its layer (the tribometer's columns: docs/results.md)
-QUANTITY_COLUMN = {FRICTION: "mu_tribometer", SPREADING: "mu_eff"}
+#: runs.csv's column naming a run's scene; a runs.csv without it (a campaign before the tribometer) is the droplet's
+SCENE_COLUMN = "scene"
+DEFAULT_SCENE = "droplet"
+
+
+@dataclass(frozen=True)
+class Observable:
+    """Where a scene's run puts a quantity in ``results/runs.csv`` (docs/results.md): the one place a calibration
+    reads a run's value, its error, its flag and its layer."""
+
+    quantity: str
+    scene: str
+    #: the value and its per-run error
+    value_column: str
+    error_column: str
+    #: the run's flag; a value counts only when the flag is one of ``postprocess.spreading.USABLE_FLAGS``
+    flag_column: str
+    #: the layer's column and the factor to the condition's unit (``layer_unit``): m -> grain diameters needs the
+    #: grain diameter (``None``), m2 -> mm2 is 1e6
+    layer_column: str
+    layer_unit: str
+    layer_scale: float | None
+
+    def layer(self, value_si: float, grain_diameter_m: float) -> float:
+        """The layer of a runs.csv row in the condition's unit (``H`` in d, or ``S`` in mm2), 6 significant digits."""
+        scale = 1.0 / grain_diameter_m if self.layer_scale is None else self.layer_scale
+        return float(f"{value_si * scale:.6g}")
+
+
+#: What each quantity's scene writes. The tribometer's row (branch ``tribometer`` at 44b6836, not yet merged; its
+#: docs/results.md) holds its drift's mu in ``mu_eff`` and its error (with the seed term) in ``mu_eff_stderr``, its
+#: flag in ``flag`` (``ok``, ``not_linear``, ``compacting`` keep mu, as the droplet's usable flags), ``scene =
+#: "tribometer"``, and its planned height H in ``layer_height_m``.
+#:
+#: When ``scene = "tribometer"`` is merged, check and change (tests/test_calibrate_scenes.py and
+#: tests/test_calibration_doc.py fail on purpose until then):
+#:
+#: * these five columns against the merged ``postprocess.pipeline.RUN_COLUMNS`` and the tribometer's flags
+#:   (``postprocess.tribometer.FLAGS``); give :class:`Observable` its own usable flags if they differ;
+#: * ``--heights``' range (1-100 d, :func:`_check_heights`) against the merged ``layer_height_d``'s;
+#: * whether the tribometer's measuring knobs (``tilt``, ``tribometer_length_d``, ``tribometer_*_periods``) may be
+#:   calibrated: merged, they are numeric keys, which ``--param`` would accept; a calibration should hold them;
+#: * tests/test_calibrate_scenes.py's pre-merge refusals become a tribometer spec's plan (its points carry
+#:   ``layer_height_d``), and docs/calibration.md's "What is not yet done" the measured calibrations.
+OBSERVABLES = {
+    FRICTION: Observable(FRICTION, SCENE_OF[FRICTION], "mu_eff", "mu_eff_stderr", "flag", "layer_height_m", "d",
+                         None),
+    SPREADING: Observable(SPREADING, SCENE_OF[SPREADING], "mu_eff", "mu_eff_stderr", "flag", "planned_section_m2",
+                          "mm2", 1e6),
+}
+
+
+def scene_rows(table: pd.DataFrame, scene: str) -> pd.DataFrame:
+    """The rows of runs.csv ``table`` that ran in ``scene`` (a table without a scene column is the droplet's)."""
+    if SCENE_COLUMN not in table.columns:
+        return table if scene == DEFAULT_SCENE else table.iloc[0:0]
+    return table[table[SCENE_COLUMN].fillna(DEFAULT_SCENE).astype(str) == scene]
+
+
+def usable(row: dict[str, Any], observable: Observable) -> bool:
+    """Whether a runs.csv row gives the observable: finite, its flag a usable one, and run in its scene."""
+    from postprocess.spreading import USABLE_FLAGS
+    if str(row.get(SCENE_COLUMN) or DEFAULT_SCENE) != observable.scene:
+        return False
+    try:
+        value = float(row.get(observable.value_column, math.nan))
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(value) and row.get(observable.flag_column) in USABLE_FLAGS
 
 
 @dataclass(frozen=True)
@@ -232,26 +300,33 @@ def runs_target(directory: Path, sd: float = DEFAULT_TARGET_SD) -> Target:
         raise SpecError(f"--target runs:{directory}: {layout.results_table} does not exist; run and postprocess "
                         f"that campaign first (postprocess {directory})")
     table = pd.read_csv(layout.results_table)
-    quantity = FRICTION if QUANTITY_COLUMN[FRICTION] in table.columns and table[QUANTITY_COLUMN[FRICTION]].notna().any() \
-        else SPREADING
-    column = QUANTITY_COLUMN[quantity]
+    scenes = [q for q in (FRICTION, SPREADING) if len(scene_rows(table, SCENE_OF[q]))]
+    if len(scenes) > 1:
+        raise SpecError(f"--target runs:{directory}: its runs.csv holds runs of both the tribometer and the droplet "
+                        f"scene ({SCENE_COLUMN} column); a target is one scene's: give a campaign of one scene")
+    quantity = scenes[0] if scenes else SPREADING
+    observable = OBSERVABLES[quantity]
+    column = observable.value_column
     if column not in table.columns:
-        raise SpecError(f"--target runs:{directory}: its runs.csv has no {column} column")
-    table = table[np.isfinite(table[column].astype(float))]
-    if quantity == SPREADING and "flag" in table.columns:
-        from postprocess.spreading import USABLE_FLAGS
-        table = table[table["flag"].isin(USABLE_FLAGS)]
-    layer = "layer_height_d" if quantity == FRICTION else "planned_section_m2"
+        raise SpecError(f"--target runs:{directory}: its runs.csv has no {column} column; postprocess it again "
+                        f"(postprocess {directory})")
+    rows = [r for r in scene_rows(table, observable.scene).to_dict("records") if usable(r, observable)]
+    table = pd.DataFrame(rows, columns=table.columns)
+    layer = observable.layer_column
     if layer not in table.columns or table.empty:
         raise SpecError(f"--target runs:{directory}: no run with a usable {column} (and its {layer}); run and "
                         f"postprocess the campaign, or check its flags")
-    scale = 1.0 if quantity == FRICTION else 1e6
     conditions, values, sds = [], [], []
     for (a_m, f_hz, layer_value), group in table.groupby(["amplitude_m", "frequency_hz", layer], sort=True):
         mu = group[column].astype(float).to_numpy()
-        err = float(np.std(mu, ddof=1) / math.sqrt(mu.size)) if mu.size >= 2 else math.nan
-        conditions.append(Condition(float(f"{a_m * 1e3:.6g}"), float(f_hz), float(f"{layer_value * scale:.6g}"),
-                                    quantity))
+        if mu.size >= 2:
+            err = float(np.std(mu, ddof=1) / math.sqrt(mu.size))
+        else:  # one seed: its own error bar, when runs.csv has one
+            err = float(group[observable.error_column].iloc[0]) if observable.error_column in group.columns \
+                else math.nan
+        diameter_m = float(group["grain_diameter_m"].iloc[0]) if "grain_diameter_m" in group.columns else 300e-6
+        conditions.append(Condition(float(f"{a_m * 1e3:.6g}"), float(f_hz),
+                                    observable.layer(float(layer_value), diameter_m), quantity))
         values.append(float(mu.mean()))
         sds.append(max(err, sd) if math.isfinite(err) else sd)
     diameter_um = float(table["grain_diameter_m"].iloc[0]) * 1e6 if "grain_diameter_m" in table.columns else 300.0
@@ -301,6 +376,6 @@ def make_target(text: str, *, points: Sequence[tuple[float, float]], heights_d: 
     return profiles_target(Path(rest), points[0], grain_diameter_um, sd)
 
 
-__all__ = ["Condition", "DEFAULT_HEIGHTS_D", "DEFAULT_TARGET_SD", "FRICTION", "KINDS", "QUANTITY_COLUMN",
-           "SCENE_OF", "SPREADING", "Target", "make_target", "paper_target", "law_target", "profiles_target",
+__all__ = ["Condition", "DEFAULT_HEIGHTS_D", "DEFAULT_SCENE", "DEFAULT_TARGET_SD", "FRICTION", "KINDS",
+           "OBSERVABLES", "Observable", "SCENE_COLUMN", "SCENE_OF", "SPREADING", "scene_rows", "usable", "Target", "make_target", "paper_target", "law_target", "profiles_target",
            "runs_target"]
