@@ -206,11 +206,12 @@ class DemEvaluator:
         return ids
 
     def estimate_core_hours(self, points: Sequence[Mapping[str, float]]) -> float:
-        """The planner's estimate for the runs of ``points`` not done yet (at the throughput measured here)."""
-        from campaign.planning.throughput import measured_throughput
+        """The planner's estimate for the runs of ``points`` not done yet (the measured throughput curve scaled to
+        this folder's runs)."""
+        from campaign.planning.throughput import planning_curve
         summary = PlanSummary(out_dir=self.out, runs=[])
         layout = CampaignLayout(self.out)
-        run_ids = survey(self.spec(points), summary, measured_throughput(layout), layout)
+        run_ids = survey(self.spec(points), summary, planning_curve(layout, None), layout)
         left = [r for r in run_ids if not (layout.run(r).state.is_file() and read_state(layout.run(r)).state == DONE)]
         return summary.totals.core_hours * len(left) / max(len(run_ids), 1)
 
