@@ -381,9 +381,9 @@ def report_html(layout: CampaignLayout, table: pd.DataFrame, document: dict[str,
                  ("Points (replicates combined)", _points_section(points, points_source)),
                  ("Figures", _figures_section(figures)), ("3D snapshots and ParaView", _snapshots_section(artifacts)),
                  ("Core-hours", f"<p>{core:.4g} core-hours (wall time x MPI ranks, what a cluster bills), {cpu:.4g} "
-                               f"CPU-hours used (user + system), {wall:.3g} wall-hours, over {counted} runs, from "
-                               f"their state.json.</p>"),
-                ("Provenance", _table(["what", "value"], [[_e(k), _e(v)] for k, v in prov.items()])
+                                f"CPU-hours used (user + system), {wall:.3g} wall-hours, over {counted} runs, from "
+                                f"their state.json.</p>"),
+                 ("Provenance", _table(["what", "value"], [[_e(k), _e(v)] for k, v in prov.items()])
                  + f"<details><summary>spec.toml</summary><pre>{_e(spec)}</pre></details>")]
     body = "".join(f"<section id=\"{_e(title.split()[0].lower())}\"><h2>{_e(title)}</h2>{content}</section>"
                    for title, content in sections)
