@@ -275,6 +275,12 @@ def _chunks(items: list[Any], size: int) -> list[list[Any]]:
     return [items[k:k + size] for k in range(0, len(items), size)]
 
 
+#: per scene, the keys that set how mu is measured rather than the grains' contact: a calibration holds them at the
+#: spec's values (the tilt of the linear response, the box's length, the settling and shaking periods)
+MEASURING_KNOBS = {"tribometer": ("tilt", "tribometer_length_d", "tribometer_settle_periods",
+                                  "tribometer_shake_periods")}
+
+
 def check_parameter(name: str, low: float, high: float, model: str, scene: str) -> None:
     """Refuse a parameter the model cannot vary, or a range outside the key's allowed range."""
     if model == CONTINUUM:
@@ -299,6 +305,14 @@ def check_parameter(name: str, low: float, high: float, model: str, scene: str) 
                         f"range LO:HI")
     if name in ("amplitude_mm", "frequency_hz", "section_mm2", "layer_height_d"):
         raise SpecError(f"--param {name}: the target's conditions set {name}; calibrate contact parameters")
+    if param.scenes is not None and scene not in param.scenes:
+        raise SpecError(f"--param {name}: a key of the {', '.join(param.scenes)} scene, which changes no run of the "
+                        f"spec's scene ({scene}); calibrate a key of the {scene} scene, e.g. rolling_friction")
+    if name in MEASURING_KNOBS.get(scene, ()):
+        raise SpecError(f"--param {name}: a measuring knob of the {scene} scene (how mu is measured, not what the "
+                        f"grains are: {', '.join(MEASURING_KNOBS[scene])}), which a calibration holds at the spec's "
+                        f"value ({name} = {param.default!r} unless the spec sets it); set it in the spec, and "
+                        f"calibrate a contact parameter, e.g. rolling_friction or tray_friction")
     from campaign.planning.spec import check_value
     for value, word in ((low, "LO"), (high, "HI")):
         try:
@@ -310,5 +324,5 @@ def check_parameter(name: str, low: float, high: float, model: str, scene: str) 
                         f"{param.unit or 'its units'})")
 
 
-__all__ = ["BatchInterrupted", "CONTINUUM", "ContinuumEvaluator", "DEM", "DemEvaluator", "Evaluator", "LAW_PARAMETERS", "MODELS",
+__all__ = ["BatchInterrupted", "CONTINUUM", "ContinuumEvaluator", "DEM", "DemEvaluator", "Evaluator", "LAW_PARAMETERS", "MEASURING_KNOBS", "MODELS",
            "RunResult", "check_parameter"]

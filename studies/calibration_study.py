@@ -23,7 +23,7 @@ from studies.calibration_evaluators import (CONTINUUM, DEM, MODELS, ContinuumEva
                                             check_parameter)
 from studies.calibration_ledger import CalibrationRequest, Range
 from studies.calibration_output import Verdict, write_outputs
-from studies.calibration_target import DEFAULT_SCENE, DEFAULT_TARGET_SD, FRICTION, SCENE_OF, Target, make_target
+from studies.calibration_target import DEFAULT_TARGET_SD, FRICTION, SCENE_OF, Target, make_target
 
 Say = Callable[[str], None]
 DRIVING_KEYS = ("amplitude_mm", "frequency_hz")
@@ -169,12 +169,11 @@ def make_evaluator(request: CalibrationRequest, target: Target, out: Path, *, sa
 def spec_scene(base: dict[str, Any], source: str) -> str:
     """The scene the calibration's spec chooses: its ``scene`` key (a scalar, or a grid axis of one value, which
     :func:`_base_document` made a scalar); the droplet when it has none."""
-    scene = base.get("scene", DEFAULT_SCENE)
-    if "scene" in base and "scene" not in BY_KEY:
-        raise SpecError(f"{source}: scene = {scene!r}, but this version of campaign has no scene key (the droplet is "
-                        f"its only scene; the tribometer, issue 17, is not merged yet): remove the scene line, or "
-                        f"use a campaign with the tribometer scene")
-    return str(scene)
+    scene = str(base.get("scene", BY_KEY["scene"].default))
+    choices = BY_KEY["scene"].choices or ()
+    if scene not in choices:
+        raise SpecError(f"{source}: scene = {scene!r} is not a scene; allowed: {', '.join(choices)}")
+    return scene
 
 
 def resolve_spec(base: dict[str, Any], point: tuple[float, float], scene: str, source: str) -> Any:
@@ -190,11 +189,6 @@ def check_scene(scene: str, target: Target, words: CalibrationWords) -> None:
     if scene == target.scene:
         return
     what = {"friction": "a friction law mu(H, I)", "spreading": "a droplet's mu_eff"}[target.quantity]
-    if "scene" not in BY_KEY:
-        raise SpecError(f"--target {words.target}: {what} is measured in the {target.scene} scene, which this "
-                        f"version of campaign does not have (scene = \"{target.scene}\", issue 17, not merged); "
-                        f"give a droplet target (profiles:FILE, runs:DIR of a droplet campaign), or --model "
-                        f"continuum")
     raise SpecError(f"{words.spec}: scene = {scene!r}, but --target {words.target} is {what}, measured in the "
                     f"{target.scene} scene; set scene = \"{target.scene}\" in {words.spec} (allowed: "
                     f"{', '.join(sorted(set(SCENE_OF.values())))}), or give a target of the {scene} scene")

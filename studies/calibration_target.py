@@ -82,21 +82,13 @@ class Observable:
         return float(f"{value_si * scale:.6g}")
 
 
-#: What each quantity's scene writes. The tribometer's row (branch ``tribometer`` at 44b6836, not yet merged; its
-#: docs/results.md) holds its drift's mu in ``mu_eff`` and its error (with the seed term) in ``mu_eff_stderr``, its
-#: flag in ``flag`` (``ok``, ``not_linear``, ``compacting`` keep mu, as the droplet's usable flags), ``scene =
-#: "tribometer"``, and its planned height H in ``layer_height_m``.
-#:
-#: When ``scene = "tribometer"`` is merged, check and change (tests/test_calibrate_scenes.py and
-#: tests/test_calibration_doc.py fail on purpose until then):
-#:
-#: * these five columns against the merged ``postprocess.pipeline.RUN_COLUMNS`` and the tribometer's flags
-#:   (``postprocess.tribometer.FLAGS``); give :class:`Observable` its own usable flags if they differ;
-#: * ``--heights``' range (1-100 d, :func:`_check_heights`) against the merged ``layer_height_d``'s;
-#: * whether the tribometer's measuring knobs (``tilt``, ``tribometer_length_d``, ``tribometer_*_periods``) may be
-#:   calibrated: merged, they are numeric keys, which ``--param`` would accept; a calibration should hold them;
-#: * tests/test_calibrate_scenes.py's pre-merge refusals become a tribometer spec's plan (its points carry
-#:   ``layer_height_d``), and docs/calibration.md's "What is not yet done" the measured calibrations.
+#: What each quantity's scene writes (docs/results.md). The tribometer's row (postprocess.tribometer.tribometer_row)
+#: holds its drift's mu in ``mu_eff`` and its error (the per-period error, the seed term added in quadrature) in
+#: ``mu_eff_stderr``, its flag in ``flag``, ``scene = "tribometer"``, and its planned height H in ``layer_height_m``.
+#: Its flags (``postprocess.tribometer.FLAGS``): ``ok``, ``not_linear`` and ``compacting`` keep mu, the droplet's
+#: usable flags (``postprocess.spreading.USABLE_FLAGS``); ``no_drift``, ``no_tilt``, ``transient_only`` and
+#: ``grains_lost`` give none (tests/test_calibrate_scenes.py checks both against the code). The droplet's row holds
+#: its ``W^3`` slope's mu in the same two columns and its section in ``planned_section_m2``.
 OBSERVABLES = {
     FRICTION: Observable(FRICTION, SCENE_OF[FRICTION], "mu_eff", "mu_eff_stderr", "flag", "layer_height_m", "d",
                          None),
@@ -209,11 +201,15 @@ def _words(text: str) -> tuple[str, str]:
 
 
 def _check_heights(heights_d: Sequence[float]) -> tuple[float, ...]:
+    """The heights of a law target, each inside the tribometer's ``layer_height_d`` range, none twice."""
+    from campaign.planning.parameters import BY_KEY
+    key = BY_KEY["layer_height_d"]
+    low, high = float(key.low), float(key.high)
     if not heights_d:
         raise SpecError("--heights is empty; give layer heights in grain diameters, e.g. --heights 2,4,6,8,12")
     for h in heights_d:
-        if not (math.isfinite(h) and 1.0 <= h <= 100.0):
-            raise SpecError(f"--heights {h:g} is out of range: allowed 1 <= H <= 100 grain diameters (the "
+        if not (math.isfinite(h) and low <= h <= high):
+            raise SpecError(f"--heights {h:g} is out of range: allowed {low:g} <= H <= {high:g} grain diameters (the "
                             f"tribometer's layer_height_d); change the value")
     if len(set(heights_d)) != len(heights_d):
         raise SpecError(f"--heights lists a height twice ({', '.join(f'{h:g}' for h in heights_d)}); list each once")
