@@ -447,7 +447,9 @@ def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float |
                                   shape.smallest_sphere_radius_m, t_r, friction, G, INSERT_PACKING, notes.choices,
                                   notes.warnings)
         counts = _grain_counts(layout["insert_mass_kg"], si, sizes, shape)
-        parts = {**layout, **counts, "neighbor_skin_m": 0.5 * si.grain_diameter_m}
+        # the tribometer's deck has no inner-state block (its layer is uniform: no halves, no core)
+        parts = {**layout, **counts, "neighbor_skin_m": 0.5 * si.grain_diameter_m, "inner_every_steps": 0,
+                 "inner_sample_steps": 0, "inner_samples_per_period": 0}
     else:
         layer_h = _check_geometry(params, si, sizes, notes)
         _check_spreading(si, driving["gamma"], friction, notes)
