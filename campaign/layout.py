@@ -157,6 +157,8 @@ class RunPaths:
     def inner_depth(self) -> Path:
         """The core's mass, momentum and stress per depth bin, 24 rows a period."""
         return self.root / INNER_DEPTH
+
+    @property
     def drift(self) -> Path:
         """The tribometer's centre of mass and velocity of the layer at the end of every period."""
         return self.root / DRIFT
