@@ -109,8 +109,6 @@ def periods_layout(si: RunParameters, period_s: float, smallest_radius_m: float,
             "precompaction_steps_per_period": 0, "precompaction_omega_rad_s": 0.0, "precompaction_amplitude_m": 0.0,
             "rest_steps": 0, "basal_every_steps": BASAL_EVERY_STEPS,
             "basal_sample_steps": steps_per_period // SAMPLES_PER_PERIOD, "drift_every_steps": steps_per_period,
-            # no inner state: it is the droplet's (halves, core, base about a spreading centre); the deck writes none
-            "inner_every_steps": 0, "inner_sample_steps": 0, "inner_samples_per_period": 0,
             "thermo_every_steps": max(100, int(round(n_steps / 400, -2)))}
 
 
