@@ -457,6 +457,11 @@ def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float |
         grains = _grains(si, sizes, shape, layer_h, notes)
         box = _box(si, sizes, grains["insert_height_m"], notes)
         parts = {**steps, **grains, **box, "layer_height_m": layer_h}
+        if shape.clumps:  # every sphere of a clump carries the clump's whole mass: the halves' and the core's
+            # mass-weighted sums would count a clump once per sphere, so a clump droplet writes no inner state
+            parts.update(inner_every_steps=0, inner_sample_steps=0, inner_samples_per_period=0)
+            notes.choices["inner_sampling"] = ("no inner state: a clump's spheres each carry its whole mass, so the "
+                                               "deck's mass-weighted sums would count a clump once per sphere")
     contacts = _contacts(si, notes)
     curve = throughput if isinstance(throughput, ThroughputCurve) else \
         planning_curve(None, throughput or si.throughput_particle_steps_per_core_s)
