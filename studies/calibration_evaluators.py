@@ -235,7 +235,10 @@ class DemEvaluator:
                  earlier: Sequence[Mapping[str, float]]) -> list[RunResult]:
         layout = CampaignLayout(self.out)
         ids = self.run_ids(points)
-        before = {run_id for run_id in set(ids.values())
+        # a run done before this call is an earlier batch's (reused, nothing spent now) only when an earlier batch
+        # planned it; otherwise it is this batch's own, done before a kill, and its CPU is this batch's
+        earlier_ids = set(self.run_ids(list(earlier)).values()) if earlier else set()
+        before = {run_id for run_id in set(ids.values()) & earlier_ids
                   if layout.run(run_id).state.is_file() and read_state(layout.run(run_id)).state == DONE}
         copied = self._reuse(layout, sorted(set(ids.values())))
         if copied:

@@ -110,3 +110,6 @@ def test_a_dem_calibration_killed_mid_batch_resumes_to_the_unkilled_ledger(calib
     assert campaign(_argv(base, target, killed, "--max-batches", "1")) == 0
     unkilled = _ledger(out)
     pd.testing.assert_frame_equal(_ledger(killed), unkilled[unkilled["batch"] == 0])
+    resumed = pd.read_csv(killed / "calibration" / "evaluations.csv", keep_default_na=False)
+    assert (resumed["reused_from"] == "").all() and (resumed["core_s"] > 0).all(), \
+        "the run done before the kill is the batch's own: its CPU is spent by this calibration, not reused"
