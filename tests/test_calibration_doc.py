@@ -9,11 +9,17 @@ The comparison is measured by ``make calibration-samplers`` (GrainLearning in it
 ``<!-- /dem-smoke -->``) are made from them; after replacing a CSV regenerate them with
 CAMPAIGN_REGEN_GOLDEN=1 .venv/bin/python -m pytest tests/test_calibration_doc.py
 and read what the other tests then say of the prose.
+
+The tribometer calibrations (bench/calibration/tribometer.py) are stored in ``docs/calibration/tribometer-synthetic/``
+and ``docs/calibration/tribometer-paper/``, one run of tests/test_calibrate_tribometer.py in
+``docs/calibration/tribometer-small/``; the page's blocks ``<!-- tribo-target -->``, ``<!-- tribo-synthetic -->``,
+``<!-- tribo-small -->`` and ``<!-- tribo-paper -->`` are made from them the same way.
 """
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import math
 import os
 import re
@@ -31,6 +37,11 @@ TABLE = ROOT / "docs" / "calibration" / "samplers.csv"
 DEM_SMOKE = ROOT / "docs" / "calibration" / "dem-smoke-batches.csv"
 BLOCK = re.compile(r"(<!-- samplers:start -->\n)(?P<body>.*?)(<!-- samplers:end -->)", re.S)
 SMOKE = re.compile(r"(<!-- dem-smoke -->)(?P<body>.*?)(<!-- /dem-smoke -->)", re.S)
+#: the tribometer calibrations' stored tables (bench/calibration/tribometer.py) and the page's blocks made from them
+TRIBO = {name: ROOT / "docs" / "calibration" / f"tribometer-{name}" for name in ("synthetic", "paper")}
+TRIBO_BLOCKS = {name: re.compile(rf"(<!-- {name} -->\n?)(?P<body>.*?)(<!-- /{name} -->)", re.S)
+                for name in ("tribo-target", "tribo-synthetic", "tribo-small", "tribo-paper")}
+SMALL = ROOT / "docs" / "calibration" / "tribometer-small"
 REGEN = bool(os.environ.get("CAMPAIGN_REGEN_GOLDEN"))
 
 
@@ -77,6 +88,133 @@ def smoke_line(batches: pd.DataFrame) -> str:
             f"about {batches['cumulative_core_hours'].iloc[-1] * 3600 / batches['runs'].sum():.0f} core-seconds a run")
 
 
+def _bench():
+    spec = importlib.util.spec_from_file_location("calibration_tribometer", ROOT / "bench" / "calibration" /
+                                                  "tribometer.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _stored(name: str) -> dict:
+    folder = TRIBO[name]
+    return {"posterior": json.loads((folder / "posterior.json").read_text()),
+            "summary": json.loads((folder / "summary.json").read_text()),
+            "target": json.loads((folder / "target.json").read_text()),
+            "batches": pd.read_csv(folder / "batches.csv"),
+            "evaluations": pd.read_csv(folder / "evaluations.csv", keep_default_na=False),
+            "run_cpu": pd.read_csv(folder / "run-cpu.csv")}
+
+
+def target_table(runs: pd.DataFrame, grain_diameter_m: float = 300e-6) -> str:
+    """The synthetic target's runs per height: the seeds' mean, sd and error of the mean, a run's bar and CPU."""
+    lines = ["| H (d) | seeds | μ, seeds' mean | error of the mean | seeds' sd | a run's bar (rms) | CPU s a run |",
+             "|---|---|---|---|---|---|---|"]
+    for height, group in runs.groupby("layer_height_m"):
+        mu = group["mu_eff"].astype(float)
+        lines.append(f"| {height / grain_diameter_m:.3g} | {len(group)} | {mu.mean():.3f} | "
+                     f"{mu.std(ddof=1) / math.sqrt(len(mu)):.3f} | {mu.std(ddof=1):.3f} | "
+                     f"{math.sqrt((group['mu_eff_stderr'] ** 2).mean()):.3f} | {group['cpu_s'].mean():.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def cost_words(batches: pd.DataFrame, run_cpu: pd.DataFrame) -> str:
+    """A calibration's cost: its batches.csv (the ledger's booking) and its run folders' CPU (state.json)."""
+    per_batch = ", ".join(f"{h * 3600:.0f}" for h in batches["core_hours"])
+    booked = batches["cumulative_core_hours"].iloc[-1] * 3600
+    spent = float(run_cpu["cpu_s"].sum())
+    text = (f"{len(batches)} batches ({', '.join(batches['kind'])}), {int(batches['runs'].sum())} runs "
+            f"({int(batches['failed_runs'].sum())} failed), {spent:.0f} CPU seconds in all ({spent / 3600:.3f} "
+            f"core-hours), about {spent / len(run_cpu):.1f} a run")
+    if abs(spent - booked) > 1:
+        text += (f"; batches.csv books {booked:.0f} ({per_batch} per batch): "
+                 f"{int(batches['reused_runs'].sum())} runs of a batch resumed after a kill booked at 0, the bug "
+                 f"79d474d fixes")
+    else:
+        text += f" ({per_batch} per batch)"
+    return text
+
+
+def posterior_words(posterior: dict, truth: dict | None = None) -> str:
+    words = []
+    for i, name in enumerate(posterior["names"]):
+        low, _, high = posterior["quantiles_2sigma"][name]
+        text = (f"{name} = {posterior['mean'][i]:.3f} ± {posterior['sd'][i]:.3f} (2σ {low:.3f}–{high:.3f}"
+                f"{'' if posterior['identified'][i] else ', not identified'})")
+        if truth is not None:
+            inside = low <= truth[name] <= high
+            text += f", truth {truth[name]:g}: {'inside' if inside else 'OUTSIDE'} the stated 2σ"
+        words.append(text)
+    corr = posterior["correlation"][0][1] if len(posterior["names"]) > 1 else math.nan
+    return "; ".join(words) + (f"; correlation {corr:+.2f}" if math.isfinite(corr) else "") + \
+        f"; χ²_min {posterior['chi2_min']:.2f} for {posterior['dof']} dof, {posterior['n_used']} evaluations used"
+
+
+def synthetic_line(stored: dict, truth: dict) -> str:
+    return posterior_words(stored["posterior"], truth) + ". Cost: " + cost_words(stored["batches"], stored["run_cpu"])
+
+
+def best_evaluated(stored: dict) -> tuple[dict, list[float], float]:
+    """The evaluated point closest to the target (chi-square with the target's sds over its conditions, one seed
+    each): its parameters, its value per condition, its chi-square."""
+    target = stored["target"]["conditions"]
+    y = [c["value"] for c in target]
+    sd = [c["sd"] for c in target]
+    table = stored["evaluations"]
+    names = [p["name"] for p in stored["summary"]["parameters"]]
+    best = None
+    for _, group in table.groupby(["batch", "point"]):
+        means = group.groupby("condition")["value"].mean()
+        values = [float(means.get(c["key"], math.nan)) for c in target]
+        if not all(math.isfinite(v) for v in values):
+            continue
+        chi2 = sum(((v - t) / s) ** 2 for v, t, s in zip(values, y, sd))
+        if best is None or chi2 < best[2]:
+            best = ({n: float(group[n].iloc[0]) for n in names}, values, chi2)
+    return best
+
+
+def paper_line(stored: dict) -> str:
+    target = stored["target"]["conditions"]
+    theta, values, chi2 = best_evaluated(stored)
+    heights = [c["layer"] for c in target]
+    rows = "; ".join(f"H = {h:g} d: target {c['value']:.3f}, measured {v:.3f}"
+                     for h, c, v in zip(heights, target, values))
+    rms = math.sqrt(sum((v - c["value"]) ** 2 for v, c in zip(values, target)) / len(values))
+    wanted, got = target[-1]["value"] - target[0]["value"], values[-1] - values[0]
+    text = (f"of {stored['evaluations'].groupby(['batch', 'point']).ngroups} points evaluated (one seed each), the "
+            f"closest is {', '.join(f'{n} = {v:.3f}' for n, v in theta.items())}: {rows}; rms residual {rms:.3f}, "
+            f"χ² {chi2:.1f} for {len(values)} points at sd {target[0]['sd']:g}; from {heights[0]:g} to "
+            f"{heights[-1]:g} d the target rises by {wanted:+.3f}, this point by {got:+.3f}")
+    if stored["posterior"]:
+        text += "; posterior: " + posterior_words(stored["posterior"])
+    else:
+        text += f"; no posterior ({stored['summary']['stop_reason']})"
+    return text + ". Cost: " + cost_words(stored["batches"], stored["run_cpu"])
+
+
+def small_line(posterior: dict, summary: dict) -> str:
+    best = posterior["best"][0]
+    return (posterior_words(posterior, {"rolling_friction": 0.05}) + f", the prior's sd {posterior['prior_sd'][0]:.3f}; "
+            f"best point {best:.3f}, p = {posterior['p_value']:.2f}; {len(summary['batches'])} batches, "
+            f"{sum(b['runs'] for b in summary['batches'])} runs, {summary['spent_core_hours'] * 3600:.0f} CPU seconds")
+
+
+def _tribo_bodies() -> dict[str, str]:
+    bench = _bench()
+    bodies = {}
+    if (TRIBO["synthetic"] / "summary.json").is_file():
+        stored = _stored("synthetic")
+        bodies["tribo-target"] = target_table(pd.read_csv(TRIBO["synthetic"] / "target-runs.csv"))
+        bodies["tribo-synthetic"] = synthetic_line(stored, bench.TRUTH)
+    if (TRIBO["paper"] / "summary.json").is_file():
+        bodies["tribo-paper"] = paper_line(_stored("paper"))
+    if (SMALL / "posterior.json").is_file():
+        bodies["tribo-small"] = small_line(json.loads((SMALL / "posterior.json").read_text()),
+                                           json.loads((SMALL / "summary.json").read_text()))
+    return bodies
+
+
 # --- the generated blocks ---------------------------------------------------------------------------------------
 
 def test_the_pages_generated_blocks_are_the_stored_tables(compare, table):
@@ -92,6 +230,22 @@ def test_the_pages_generated_blocks_are_the_stored_tables(compare, table):
     measured = {(c, n) for c, n, _ in compare.RUNS}
     assert set(zip(table["case"], table["batch"])) == measured, "every case of the bench is in the table"
     assert set(table["method"]) == {compare.GL_NATIVE, compare.GL_RS, compare.CMA_RS}
+
+
+def test_the_tribometer_blocks_are_the_stored_calibrations():
+    bodies = _tribo_bodies()
+    text = PAGE.read_text(encoding="utf-8")
+    if REGEN:
+        for name, body in bodies.items():
+            text = TRIBO_BLOCKS[name].sub(lambda m: m.group(1) + body + m.group(3), text)
+        PAGE.write_text(text, encoding="utf-8")
+    for name, pattern in TRIBO_BLOCKS.items():
+        found = pattern.search(text)
+        if name in bodies:
+            assert found is not None, f"docs/calibration.md lacks the block <!-- {name} -->"
+            assert found["body"] == bodies[name], f"the block {name} is not the stored table's"
+        else:
+            assert found is None, f"the block {name} quotes a calibration that is not stored"
 
 
 # --- the command --------------------------------------------------------------------------------------------------
@@ -349,15 +503,161 @@ def test_the_zero_cost_rungs_quoted_calibration_is_what_it_measures(tmp_path: Pa
 
 
 def test_what_is_not_yet_done_is_still_not_done():
-    from campaign.planning.parameters import BY_KEY
-    from studies.calibration_target import FRICTION, OBSERVABLES
+    from studies.calibration_posterior import minimum_evaluations
+    bench = _bench()
     text = section("## What is not yet done")
-    assert "scene" not in BY_KEY and "layer_height_d" not in BY_KEY, \
-        "the tribometer scene is merged: run the DEM calibrations and rewrite docs/calibration.md's last section"
-    says(text, "None of them has been run, and this page reports no result of them")
-    assert text.count("**Pending the tribometer scene.**") == 2
-    says(section("- **The scene is the spec's.**"), "This version has no `scene` key and no tribometer")
-    tribometer = OBSERVABLES[FRICTION]
-    says(text, f"runs.csv's `{tribometer.value_column}` (its drift's μ), its `{tribometer.flag_column}`, and "
-               f"`{tribometer.layer_column}` over the grain diameter (H in d)")
-    assert tribometer.scene == "tribometer" and tribometer.layer_scale is None
+    paper = _stored("paper")
+    points = paper["evaluations"].groupby(["batch", "point"]).ngroups
+    assert len(paper["batches"]) == bench.STUDIES["paper"]["max_batches"] == 2 and not paper["posterior"]
+    assert points == 12 < minimum_evaluations(2) == 18
+    says(text, "Only 2 batches of 6 points ran (12 points, one seed each, below the 18 a posterior of two parameters "
+               "needs), at H = 2, 6, 12 d rather than every height of 2–12 d, in the smoke scene only")
+    assert bench.PAPER_HEIGHTS == "2,6,12" and 'preset = "smoke"' in bench.SCENE
+    assert not any((ROOT / "docs" / "calibration").glob("*demo*")), "a demo-scene calibration is stored: say so"
+    says(text, "tests/test_calibrate_dem.py (the droplet's DEM calibration and the SIGKILL resume)")
+    assert 'resumed["core_s"] > 0' in (ROOT / "tests" / "test_calibrate_dem.py").read_text()
+
+
+# --- measured in the tribometer scene ----------------------------------------------------------------------------
+
+def test_the_tribometer_scene_and_the_studies_are_the_benchs():
+    from campaign.planning.plan import build_runs
+    from campaign.planning.spec import parse_spec
+    bench = _bench()
+    text = section("## Measured in the tribometer scene")
+    says(text, '(`preset = "smoke"`, `scene = "tribometer"`, `tribometer_shake_periods = 24`:')
+    assert bench.SCENE == 'preset = "smoke"\nscene = "tribometer"\ntribometer_shake_periods = 24\n'
+    runs = build_runs(parse_spec({"preset": "smoke", "scene": "tribometer", "tribometer_shake_periods": 24,
+                                  "grid": {"amplitude_mm": [0.39], "frequency_hz": [28.0],
+                                           "layer_height_d": [2.0, 12.0]}}),
+                      spec_sha="0" * 64, ligg_version="LIGGGHTS-PUBLIC 3.8.0")
+    si = runs[0].si
+    assert (si.tilt, si.tribometer_settle_periods, si.tribometer_length_m / si.grain_diameter_m,
+            si.slice_width_m / si.grain_diameter_m) == (0.05, 3, 10.0, 3.0)
+    says(text, "10 d × 3 d, tilt 0.05, settled 3 periods and shaken 24, at a = 0.39 mm, f = 28 Hz;",
+         f"{runs[0].scene.n_particles} grains at H = 2 d to {runs[1].scene.n_particles} at 12 d")
+    synthetic, paper = bench.STUDIES["synthetic"], bench.STUDIES["paper"]
+    for study, name in ((synthetic, "### The synthetic target"), (paper, "### The paper's law as target")):
+        says(section(name), f"batches of {study['batch']} points of one seed, at most {study['max_batches']} "
+                            f"batches, budget {study['budget']:g} core-hours")
+        assert study["seeds"] == 1
+    params = " ".join(f"--param {p}" for p in bench.PARAMS)
+    says(section("### The synthetic target"), f"`--target runs:WORK/target {params}`")
+    says(section("### The paper's law as target"), f"`--target paper --heights {bench.PAPER_HEIGHTS}`")
+    for name in ("synthetic", "paper"):
+        if not (TRIBO[name] / "summary.json").is_file():
+            continue
+        stored = _stored(name)
+        summary = stored["summary"]
+        assert [f"{p['name']}={p['low']:g}:{p['high']:g}" for p in summary["parameters"]] == list(bench.PARAMS)
+        assert summary["seeds"] == 1 and summary["batch_size"] == bench.STUDIES[name]["batch"]
+        assert len(stored["batches"]) <= bench.STUDIES[name]["max_batches"]
+        assert summary["scene"] == "tribometer" and summary["model"] == "dem"
+        assert all(r.startswith("a0.39mm_f28Hz_H") for r in stored["evaluations"]["run_id"])
+        assert set(stored["evaluations"]["run_id"]) == set(stored["run_cpu"]["run_id"]), \
+            "every run of the folder is in the ledger, and its CPU in run-cpu.csv"
+
+
+def test_the_synthetic_target_is_the_truths_runs():
+    bench = _bench()
+    runs = pd.read_csv(TRIBO["synthetic"] / "target-runs.csv")
+    for key, value in bench.TRUTH.items():
+        assert (runs[key] == value).all(), key
+    says(section("### The synthetic target"), "rolling_friction 0.1 and tray_friction 0.45, at H = 3, 5, 8 d, seeds 0-3")
+    assert bench.TRUTH == {"rolling_friction": 0.1, "tray_friction": 0.45}
+    assert sorted(set(runs["layer_height_m"] / 300e-6)) == pytest.approx(list(bench.TARGET_HEIGHTS_D))
+    assert sorted(set(runs["seed"])) == list(bench.TARGET_SEEDS) == [0, 1, 2, 3]
+    from postprocess.spreading import USABLE_FLAGS
+    assert runs["flag"].isin(USABLE_FLAGS).all() and runs["mu_eff"].notna().all()
+    target = _stored("synthetic")["target"]["conditions"]
+    for condition, (height, group) in zip(target, runs.groupby("layer_height_m")):
+        mu = group["mu_eff"]
+        assert condition["layer"] == pytest.approx(height / 300e-6)
+        assert condition["value"] == pytest.approx(mu.mean(), abs=1e-5)
+        assert condition["sd"] == pytest.approx(max(mu.std(ddof=1) / math.sqrt(len(mu)), 0.01), abs=1e-5)
+
+
+def test_the_small_version_in_make_test_is_as_the_page_says():
+    test = (ROOT / "tests" / "test_calibrate_tribometer.py").read_text()
+    text = section("### The synthetic target")
+    assert 'pytestmark = [pytest.mark.liggghts, pytest.mark.slow]' in test
+    assert '"layer_height_d": [4.0], "seed": [0, 1, 2, 3]' in test and "TRUTH = 0.05\n" in test
+    assert '"tray_friction": 0.45' in test and '"rolling_friction=0.02:0.2"' in test
+    assert '"--batch", "4", "--seeds", "1", "--max-batches", "3"' in test
+    says(text, "H = 4 d, 4 seeds, rolling_friction 0.05 and tray_friction 0.45, with rolling_friction alone free over "
+               "0.02-0.2 (tray_friction held at its truth), batches of 4 points of one seed, at most 3 batches: 16 "
+               "runs")
+    assert "low <= TRUTH <= high" in test and 'summary["reproduced"] and posterior["p_value"] > 0.05' in test
+
+
+def test_the_paper_targets_values_are_eq_10():
+    from studies.calibration_target import paper_target
+    bench = _bench()
+    heights = [float(h) for h in bench.PAPER_HEIGHTS.split(",")]
+    target = paper_target([(0.39, 28.0)], heights, 300.0)
+    text = section("### The paper's law as target")
+    says(text, "Eq. (10) gives " + ", ".join(f"{v:.3f}" for v in target.values) +
+         f" at H = {', '.join(f'{h:g}' for h in heights)} d")
+    if (TRIBO["paper"] / "target.json").is_file():
+        stored = _stored("paper")["target"]["conditions"]
+        assert [c["value"] for c in stored] == pytest.approx(list(target.values))
+
+
+def _points(stored: dict) -> list[tuple[float, list[float]]]:
+    keys = [c["key"] for c in stored["target"]["conditions"]]
+    rows = []
+    for _, group in stored["evaluations"].groupby(["batch", "point"]):
+        means = group.groupby("condition")["value"].mean()
+        rows.append((float(group["tray_friction"].iloc[0]), [float(means[k]) for k in keys]))
+    return rows
+
+
+def test_the_synthetic_calibrations_verdict_is_its_posteriors():
+    bench = _bench()
+    stored = _stored("synthetic")
+    posterior = stored["posterior"]
+    q = posterior["quantiles_2sigma"]
+    rf, tf = posterior["names"].index("rolling_friction"), posterior["names"].index("tray_friction")
+    assert q["tray_friction"][0] <= bench.TRUTH["tray_friction"] <= q["tray_friction"][2]
+    assert not q["rolling_friction"][0] <= bench.TRUTH["rolling_friction"] <= q["rolling_friction"][2]
+    assert posterior["identified"][tf] and not posterior["identified"][rf]
+    text = section("### The synthetic target")
+    says(text, "**tray_friction is recovered, rolling_friction is not.**",
+         "yet its stated 2σ interval excludes the truth 0.1")
+    low = [values for tray, values in _points(stored) if tray < 0.43]
+    gap = max(abs(v - tray) for tray, values in _points(stored) if tray < 0.43 for v in values)
+    assert gap < 0.015 and len(low) == 8
+    says(text, "μ is within 0.015 of tray_friction at every height (the 8 points evaluated with tray_friction below "
+               "0.43)")
+    runs = pd.read_csv(TRIBO["synthetic"] / "target-runs.csv")
+    sds = runs.groupby("layer_height_m")["mu_eff"].std(ddof=1)
+    assert ((sds > 0.04) & (sds < 0.06)).all(), sds
+    says(text, "an sd of about 0.05 a run")
+    trend = stored["summary"]["trend"]
+    target = stored["target"]["conditions"]
+    best = stored["summary"]["conditions"]
+    wanted, got = target[-1]["value"] - target[0]["value"], best[-1]["best"] - best[0]["best"]
+    assert f"{wanted:+.3f}" == "+0.069" and f"{got:+.3f}" == "-0.020" and "NOT reproduced" in trend
+    says(text, "(+0.069 from 3 to 8 d, within 2 of its errors)", "(−0.020; summary.json's trend)")
+    assert max(values[-1] - values[0] for _, values in _points(stored)) < 0.001
+    says(text, "no point evaluated rises from 3 to 8 d")
+    cpu = pd.concat([pd.read_csv(TRIBO[n] / "run-cpu.csv") for n in TRIBO])["cpu_s"]
+    assert 3 <= cpu.min() and cpu.max() <= 24
+    says(section("## Costs"), "3 runs a point, 3-24 CPU seconds each in the smoke tribometer at H = 2-12 d")
+
+
+def test_the_paper_targets_verdict_is_its_points():
+    stored = _stored("paper")
+    text = section("### The paper's law as target")
+    theta, values, chi2 = best_evaluated(stored)
+    target = stored["target"]["conditions"]
+    rms = math.sqrt(sum((v - c["value"]) ** 2 for v, c in zip(values, target)) / len(values))
+    assert f"{rms:.3f}" == "0.078" and chi2 > 3 * 10
+    says(text, "**Out of the scene's reach, and the trend not reproduced.** The closest point is 0.078 rms from "
+               "Eq. (10)")
+    rise = max(v[-1] - v[0] for _, v in _points(stored))
+    assert f"{target[-1]['value'] - target[0]['value']:.3f}" == "0.161" and rise <= 0.032
+    says(text, "The paper's μ rises by 0.161 from 2 to 12 d", "no point evaluated rises by more than 0.032")
+    low = [(tray, v) for tray, v in _points(stored) if tray < 0.43]
+    assert len(low) == 7 and max(abs(x - tray) for tray, v in low for x in v) < 0.04
+    says(text, "(within 0.04 of it at every height, the 7 such points)")

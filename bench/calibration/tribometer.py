@@ -9,7 +9,7 @@ rolling_friction over 0.02-0.4 and tray_friction over 0.2-0.9 against it (``runs
 points of one seed, at most 3 batches, budget 0.3 core-hours (``WORK/synthetic``).
 
 ``paper``: the paper's Eq. (10) at the same (a, f), H = 2, 6, 12 d (sd 0.01 each), the same two parameters
-and ranges, batches of 6 points of one seed, at most 3 batches, budget 0.3 core-hours (``WORK/paper``).
+and ranges, batches of 6 points of one seed, at most 2 batches, budget 0.3 core-hours (``WORK/paper``).
 
 Each runs one LIGGGHTS run at a time (``--jobs 1``); the same command again runs nothing it has done (the target's
 runs are kept, the calibration resumes). Then the tables are copied into ``docs/calibration/tribometer-<name>/``:
@@ -43,7 +43,7 @@ PARAMS = ("rolling_friction=0.02:0.4", "tray_friction=0.2:0.9")
 PAPER_HEIGHTS = "2,6,12"
 STUDIES = {
     "synthetic": {"batch": 6, "seeds": 1, "max_batches": 3, "budget": 0.3},
-    "paper": {"batch": 6, "seeds": 1, "max_batches": 3, "budget": 0.3},
+    "paper": {"batch": 6, "seeds": 1, "max_batches": 2, "budget": 0.3},
 }
 TARGET_COLUMNS = ["run_id", "seed", "layer_height_m", "mu_eff", "mu_eff_stderr", "mu_stat_stderr", "flag"]
 
