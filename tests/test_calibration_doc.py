@@ -514,7 +514,9 @@ def test_what_is_not_yet_done_is_still_not_done():
                "needs), at H = 2, 6, 12 d rather than every height of 2–12 d, in the smoke scene only")
     assert bench.PAPER_HEIGHTS == "2,6,12" and 'preset = "smoke"' in bench.SCENE
     assert not any((ROOT / "docs" / "calibration").glob("*demo*")), "a demo-scene calibration is stored: say so"
-    says(text, "tests/test_calibrate_dem.py (the droplet's DEM calibration and the SIGKILL resume)")
+    synthetic = _stored("synthetic")
+    missing = float(synthetic["run_cpu"]["cpu_s"].sum()) - synthetic["batches"]["cumulative_core_hours"].iloc[-1] * 3600
+    says(text, f"books {missing:.0f} CPU seconds too few")
     assert 'resumed["core_s"] > 0' in (ROOT / "tests" / "test_calibrate_dem.py").read_text()
 
 
