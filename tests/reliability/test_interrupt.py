@@ -54,7 +54,9 @@ def test_ctrl_c_in_postprocess_ends_in_one_line_and_keeps_the_results(spread):
 
 
 def test_ctrl_c_in_predict_ends_in_one_line(tmp_path):
-    layout = plan_smoke(tmp_path, [0.39, 0.5, 0.6], shake_s=1.0)
+    # five runs of 3 s: about 3.5 s of prediction on this loaded machine with one BLAS thread (the three runs of 1 s
+    # this test had were done within the 1 s it waits); predict prints its runs only when all are computed
+    layout = plan_smoke(tmp_path, [0.39, 0.45, 0.5, 0.55, 0.6], shake_s=3.0)
     process = started("cli.campaign", ["predict", str(layout.root), "--budget-s", "60"])
     assert process.stdout.readline() == "ready\n"
     time.sleep(1.0)
