@@ -435,6 +435,9 @@ def write_example_spec(path: Path, preset: str = "demo", force: bool = False) ->
     """Write :func:`example_spec_text` to ``path`` (refuses to overwrite unless ``force``)."""
     from campaign.atomic import write_text
     path = Path(path)
+    if path.is_dir():  # bad input, not a failed write: --force cannot overwrite a folder with a file
+        raise SpecError(f"cannot use {path}: Is a directory; --out names the spec file to write, e.g. "
+                        f"{path / 'campaign.toml'}")
     if path.exists() and not force:
         raise SpecError(f"{path} exists; choose another --out or pass --force to overwrite it")
     write_text(path, example_spec_text(preset))
