@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from physics.errors import DomainError
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "MIN_BLOCKS", "NOISE_MODELS", "OVERDIFFERENCED", "WINDOWS",
+__all__ = ["weighted_least_squares", "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "MIN_BLOCKS", "NOISE_MODELS", "OVERDIFFERENCED", "WINDOWS",
            "LineFit", "SlopeChange",
            "block_length_for", "fit_line", "slope_change", "window_median_stderr", "window_slopes"]
 
@@ -327,3 +327,14 @@ def slope_change(t_s: ArrayLike, y: ArrayLike, resamples: int = BOOTSTRAP_RESAMP
         if np.all(np.isfinite(sixths)):
             stderr = max(stderr, float(np.std(sixths, ddof=1)))
     return SlopeChange(float(slope_first), float(slope_last), stderr, third)
+
+
+def weighted_least_squares(design: ArrayLike, y: ArrayLike, variance: ArrayLike) -> tuple[NDArray[np.float64],
+                                                                                         NDArray[np.float64], float]:
+    """Generalised least squares with independent errors: the coefficients of ``y ~ design @ beta`` weighted by
+    ``1 / variance``, their covariance ``(X^T W X)^-1``, and the chi^2 of the residuals."""
+    design, y, weight = np.asarray(design, float), np.asarray(y, float), 1.0 / np.asarray(variance, float)
+    cov = np.linalg.inv(design.T @ (design * weight[:, None]))
+    beta = cov @ design.T @ (weight * y)
+    residual = y - design @ beta
+    return beta, cov, float(residual @ (weight * residual))

@@ -26,6 +26,7 @@ from campaign import atomic
 from campaign.errors import LayoutError, SpecError
 from campaign.layout import CampaignLayout
 from campaign.planning.parameters import BY_KEY, PRESETS
+from physics.linefit import weighted_least_squares
 from studies.inner_study_chart import plot_inner_study
 
 __all__ = ["STUDY_AMPLITUDES_MM", "STUDY_FREQUENCY_HZ", "STUDY_HEIGHTS_D", "STUDY_SEEDS", "InnerStudyTables",
@@ -158,12 +159,9 @@ def height_trend(table: pd.DataFrame, quantity: str, below_d: float = 8.0) -> pd
         if len(used) >= 2:
             x = used["height_over_d"].to_numpy(float)
             y = used[quantity].to_numpy(float)
-            w = 1.0 / used[f"{quantity}_err"].to_numpy(float) ** 2
-            design = np.column_stack([np.ones_like(x), x])
-            cov = np.linalg.inv(design.T @ (design * w[:, None]))
-            coef = cov @ design.T @ (w * y)
+            coef, cov, chi2 = weighted_least_squares(np.column_stack([np.ones_like(x), x]), y,
+                                                     used[f"{quantity}_err"].to_numpy(float) ** 2)
             dof = len(x) - 2
-            chi2 = float(np.sum(w * (y - design @ coef) ** 2))
             scale = max(chi2 / dof, 1.0) if dof > 0 else 1.0
             slope, slope_err = float(coef[1]), float(math.sqrt(cov[1, 1] * scale))
             if quantity in ("mu_eff", "mu_b"):

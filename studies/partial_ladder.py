@@ -18,6 +18,7 @@ import pandas as pd
 from campaign.layout import CampaignLayout
 from campaign.running.recovery import read_state
 from postprocess.spreading import USABLE_FLAGS
+from studies.rungs import replicate_difference_stderr
 
 __all__ = ["RUNG_COLUMNS", "markdown_rungs", "rung_of", "rungs_table", "stored_runs"]
 
@@ -58,7 +59,7 @@ def rungs_table(runs: pd.DataFrame, reference: str) -> pd.DataFrame:
     ref = table.set_index("rung").loc[reference]
     table["error"] = table["mu_eff"] - ref["mu_eff"]
     table["error_sd"] = [0.0 if row.rung == reference else
-                         math.sqrt(row.mu_eff_sd ** 2 / row.seeds + ref["mu_eff_sd"] ** 2 / ref["seeds"])
+                         replicate_difference_stderr(row.mu_eff_sd, row.seeds, ref["mu_eff_sd"], ref["seeds"])
                          for row in table.itertuples()]
     table["relative_error"] = table["error"] / ref["mu_eff"]
     table["significant"] = [row.rung != reference and abs(row.error) > 2 * row.error_sd for row in table.itertuples()]

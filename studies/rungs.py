@@ -66,6 +66,12 @@ class RungResult:
     troubled: int = 0
 
 
+def replicate_difference_stderr(sd: float, n: int, sd_ref: float, n_ref: int) -> float:
+    """The standard error of the difference of two means of independent replicates, ``sqrt(sd^2/n + sd_ref^2/n_ref)``
+    (an empty side counts as one)."""
+    return math.sqrt(sd ** 2 / max(n, 1) + sd_ref ** 2 / max(n_ref, 1))
+
+
 def error_spread(rung: RungResult, reference: RungResult) -> float:
     """The standard error of ``rung.mu_eff - reference.mu_eff`` (see the module docstring); NaN if unknown."""
     if rung is reference:
@@ -75,14 +81,16 @@ def error_spread(rung: RungResult, reference: RungResult) -> float:
         diffs = np.array([rung.mu_by_run[r] - reference.mu_by_run[r] for r in common], dtype=float)
         diffs = diffs[np.isfinite(diffs)]
         return float(np.std(diffs, ddof=1) / math.sqrt(diffs.size)) if diffs.size >= 2 else math.nan
-    parts = []
+    scattered = []
     for part in (rung, reference):
         if part.kind == "model":
-            continue  # the continuum model has no scatter
-        if part.replicates < 2 or not math.isfinite(part.mu_eff_sd):
+            scattered.append((0.0, 1))  # the continuum model has no scatter
+        elif part.replicates < 2 or not math.isfinite(part.mu_eff_sd):
             return math.nan
-        parts.append(part.mu_eff_sd**2 / part.replicates)
-    return math.sqrt(sum(parts))
+        else:
+            scattered.append((part.mu_eff_sd, part.replicates))
+    (sd, n), (sd_ref, n_ref) = scattered
+    return replicate_difference_stderr(sd, n, sd_ref, n_ref)
 
 
 def knob_rows(rungs: list[RungResult], order: list[Any], tolerance: float) -> list[dict[str, Any]]:

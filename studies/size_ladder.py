@@ -27,6 +27,7 @@ import pandas as pd
 from campaign.layout import CampaignLayout
 from campaign.running.recovery import read_state
 from postprocess.spreading import USABLE_FLAGS
+from studies.rungs import replicate_difference_stderr
 
 __all__ = ["SIZE_COLUMNS", "SizeRung", "compare_sizes"]
 
@@ -78,7 +79,7 @@ def _rung_runs(rung: SizeRung) -> _Measured:
 
 def _difference(mean: float, sd: float, n: int, ref_mean: float, ref_sd: float, ref_n: int) -> tuple[float, float]:
     """A rung's mean minus the reference's, and its standard error for independent replicates."""
-    return mean - ref_mean, math.sqrt(sd ** 2 / max(n, 1) + ref_sd ** 2 / max(ref_n, 1))
+    return mean - ref_mean, replicate_difference_stderr(sd, n, ref_sd, ref_n)
 
 
 def compare_sizes(rungs: Sequence[SizeRung]) -> pd.DataFrame:

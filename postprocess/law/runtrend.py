@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from physics.linefit import weighted_least_squares
 from postprocess.law.gls import MIN_RUN_DOF
 from postprocess.law.height import Estimate, left_out
 from postprocess.law.paper import RunAgainstPaper
@@ -42,15 +43,6 @@ class RunTrend:
     chi2: float = math.nan
     dof: int = 0
     widened_by: float = 1.0
-
-
-def _wls(design: FloatArray, y: FloatArray, variance: FloatArray) -> tuple[FloatArray, FloatArray, float]:
-    weight = 1.0 / variance
-    info = design.T @ (design * weight[:, None])
-    cov = np.linalg.inv(info)
-    beta = cov @ design.T @ (weight * y)
-    residual = y - design @ beta
-    return beta, cov, float(residual @ (weight * residual))
 
 
 def _heights_per_condition(points: list[RunAgainstPaper]) -> dict[str, list[RunAgainstPaper]]:
@@ -82,11 +74,11 @@ def run_trend(points: list[RunAgainstPaper]) -> RunTrend:
     paper = np.array([p.mu_paper for p in usable])
     variance = np.array([p.gap_stderr for p in usable]) ** 2
     design = np.column_stack([np.eye(len(conditions))[index], height - height.mean()])
-    beta, cov, chi = _wls(design, mu, variance)
+    beta, cov, chi = weighted_least_squares(design, mu, variance)
     dof = len(usable) - design.shape[1]
     widened = chi / dof if dof >= MIN_RUN_DOF and chi > dof else 1.0
     slope = Estimate(float(beta[-1]), float(math.sqrt(cov[-1, -1] * widened)), "fitted")
-    paper_slope = float(_wls(design, paper, variance)[0][-1])
+    paper_slope = float(weighted_least_squares(design, paper, variance)[0][-1])
     by_condition, paper_by_condition = {}, {}
     for c, members in groups.items():
         if len(members) < 2 or spread[c] < MIN_HEIGHT_SPREAD_D:
@@ -94,9 +86,9 @@ def run_trend(points: list[RunAgainstPaper]) -> RunTrend:
         h = np.array([m.height_mean_d for m in members])
         line = np.column_stack([np.ones(h.size), h - h.mean()])
         var = np.array([m.gap_stderr for m in members]) ** 2
-        b, cv, chi_c = _wls(line, np.array([m.mu for m in members]), var)
+        b, cv, chi_c = weighted_least_squares(line, np.array([m.mu for m in members]), var)
         dof_c = h.size - 2
         wide = chi_c / dof_c if dof_c >= MIN_RUN_DOF and chi_c > dof_c else 1.0
         by_condition[c] = Estimate(float(b[1]), float(math.sqrt(cv[1, 1] * wide)), "fitted")
-        paper_by_condition[c] = float(_wls(line, np.array([m.mu_paper for m in members]), var)[0][1])
+        paper_by_condition[c] = float(weighted_least_squares(line, np.array([m.mu_paper for m in members]), var)[0][1])
     return RunTrend(slope, by_condition, paper_slope, paper_by_condition, chi, dof, widened)
