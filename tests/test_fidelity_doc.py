@@ -19,7 +19,8 @@ from campaign.planning.parameters import BY_KEY, PRESETS
 from campaign.planning.spec import load_spec
 from postprocess.spreading import FLAGS
 from campaign.planning.throughput import MEASURED_CURVE
-from studies.cost import EXPERIMENT_DEPTH_M, FIG2_POINT, markdown_cost_block, point_cost, resolved_parameters
+from studies.cost import (EXPERIMENT_DEPTH_M, FIG2_POINT, OLD_DEFAULTS, markdown_cost_block, point_cost,
+                          resolved_parameters)
 from studies.throughput import markdown_curve_table
 from studies.knobs import KNOBS
 from studies.rungs import LADDER_COLUMNS, SIGNIFICANCE_SIGMAS, markdown_table
@@ -172,8 +173,6 @@ def test_the_throughput_table_and_the_ratios_the_page_draws_from_it():
     assert f"{quiet['cpu_s'].min() / 60:.1f}–{quiet['cpu_s'].max() / 60:.1f} core-minutes a run in the slice" in after
 
 
-#: the defaults before docs/fidelity.md chose them (the ladders' base specs pin them)
-OLD_DEFAULTS = {"youngs_modulus_pa": 5e6, "timestep_rayleigh_fraction": 0.2}
 
 
 def test_the_ladders_base_specs_are_the_scenes_the_page_names():

@@ -434,6 +434,10 @@ def _box(si: RunParameters, sizes: _Sizes, insert_h: float, notes: _Notes) -> di
     return {"domain_m": domain, "tray_meshes_m": _tray_meshes(tray, ly, insert_h), "neighbor_skin_m": skin}
 
 
+#: the scene of a run whose deck writes no inner state (the tribometer, a clump droplet): its inner steps are 0
+NO_INNER_STATE = {"inner_every_steps": 0, "inner_sample_steps": 0, "inner_samples_per_period": 0}
+
+
 def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float | None = None,
                 friction: ExpectedFriction | None = None) -> Scene:
     """Derive the scene of a run from its resolved parameters (spec keys and units).
@@ -467,8 +471,7 @@ def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float |
                                   notes.warnings)
         counts = _grain_counts(layout["insert_mass_kg"], si, sizes, shape)
         # the tribometer's deck has no inner-state block (its layer is uniform: no halves, no core)
-        parts = {**layout, **counts, "neighbor_skin_m": 0.5 * si.grain_diameter_m, "inner_every_steps": 0,
-                 "inner_sample_steps": 0, "inner_samples_per_period": 0}
+        parts = {**layout, **counts, "neighbor_skin_m": 0.5 * si.grain_diameter_m, **NO_INNER_STATE}
     else:
         layer_h = _check_geometry(params, si, sizes, notes)
         _check_spreading(si, driving["gamma"], friction, notes)
@@ -478,7 +481,7 @@ def build_scene(params: dict[str, Any], *, throughput: ThroughputCurve | float |
         parts = {**steps, **grains, **box, "layer_height_m": layer_h}
         if shape.clumps:  # every sphere of a clump carries the clump's whole mass: the halves' and the core's
             # mass-weighted sums would count a clump once per sphere, so a clump droplet writes no inner state
-            parts.update(inner_every_steps=0, inner_sample_steps=0, inner_samples_per_period=0)
+            parts.update(NO_INNER_STATE)
             notes.choices["inner_sampling"] = ("no inner state: a clump's spheres each carry its whole mass, so the "
                                                "deck's mass-weighted sums would count a clump once per sphere")
     contacts = _contacts(si, notes)
